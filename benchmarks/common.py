@@ -1,0 +1,54 @@
+"""Helpers the benchmark scripts share: timing compiled calls and writing result tables."""
+
+from __future__ import annotations
+
+import datetime
+import json
+import platform
+import time
+from pathlib import Path
+
+import jax
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def device_name() -> str:
+  d = jax.devices()[0]
+  return getattr(d, "device_kind", d.platform)
+
+
+def timed(compiled, *args):
+  """Runs an already compiled function once; returns (outputs, seconds)."""
+  start = time.perf_counter()
+  out = jax.block_until_ready(compiled(*args))
+  return out, time.perf_counter() - start
+
+
+def compile_timed(fn, *args):
+  """AOT-compiles ``jax.jit(fn)`` for ``args``; returns (compiled, seconds)."""
+  start = time.perf_counter()
+  compiled = jax.jit(fn).lower(*args).compile()
+  return compiled, time.perf_counter() - start
+
+
+def markdown_table(headers: list[str], rows: list[list]) -> str:
+  lines = ["| " + " | ".join(headers) + " |", "|" + "---|" * len(headers)]
+  lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+  return "\n".join(lines)
+
+
+def save_results(name: str, title: str, table: str, data: dict, command: str) -> Path:
+  """Writes ``benchmarks/results/<name>-<date>-<device>.{md,json}`` and returns the md path."""
+  RESULTS.mkdir(parents=True, exist_ok=True)
+  date = datetime.date.today().isoformat()
+  device = device_name()
+  stem = f"{name}-{date}-{device.replace(' ', '_')}"
+  header = (f"# {title}\n\nDate: {date}. Device: {len(jax.devices())}x {device}. "
+            f"jax {jax.__version__}, Python {platform.python_version()}.\n"
+            f"Command: `{command}`\n\n")
+  md = RESULTS / f"{stem}.md"
+  md.write_text(header + table + "\n")
+  (RESULTS / f"{stem}.json").write_text(json.dumps(
+      {"date": date, "device": device, "command": command, **data}, indent=2) + "\n")
+  return md

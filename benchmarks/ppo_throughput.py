@@ -1,0 +1,147 @@
+"""MJX Ant at 4096 envs: raw rollout steps/s, our PPO's training steps/s and return,
+and brax's PPO at the same batch shape and step budget, in one run on one device.
+
+brax 0.14's trainer calls ``jax.device_put_replicated`` (removed in jax 0.11); this script
+shims it locally for one device, as the GPU machine's notes describe.
+
+  python benchmarks/ppo_throughput.py                      # GPU, 30M steps each
+  python benchmarks/ppo_throughput.py --num-envs 8 --total-steps 2000 --skip-brax  # CPU smoke
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import tyro
+
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+from cgail_jax import envs, evaluation, experts  # noqa: E402
+from cgail_jax.ppo import PPO, scan_steps  # noqa: E402
+
+
+@dataclasses.dataclass
+class Args:
+  task: str = "ant"
+  num_envs: int = 4096
+  total_steps: int = 30_000_000
+  chunks: int = 5
+  raw_steps: int = 500
+  eval_episodes: int = 128
+  skip_brax: bool = False
+  save: bool = True
+
+
+def raw_rollout(task: str, num_envs: int, steps: int) -> tuple[float, float]:
+  env = envs.wrap_for_training(envs.make(task))
+
+  def run(key):
+    state = env.reset(jax.random.split(key, num_envs))
+    def step(state, k):
+      a = jax.random.uniform(k, (num_envs, env.action_size), minval=-1.0, maxval=1.0)
+      return env.step(state, a), ()
+    state, _ = jax.lax.scan(step, state, jax.random.split(key, steps))
+    return state.obs
+  key = jax.random.PRNGKey(0)
+  compiled, compile_s = common.compile_timed(run, key)
+  _, seconds = common.timed(compiled, key)
+  return num_envs * steps / seconds, compile_s
+
+
+def ours(args: Args) -> dict:
+  recipe = experts.RECIPES[args.task]
+  config = dataclasses.replace(recipe.config, num_envs=args.num_envs)
+  raw_env = envs.make(args.task)
+  ppo = PPO.create(config, envs.wrap_for_training(raw_env), raw_env.action_size)
+  hp = recipe.hparams.as_arrays()
+  iters = max(1, math.ceil(args.total_steps / config.steps_per_iteration / args.chunks))
+  chunk = jax.jit(scan_steps(ppo.train_step, iters))
+  eval_fn = jax.jit(lambda s, k: evaluation.evaluate(
+      raw_env, evaluation.gaussian_policy_fn(ppo.actor_critic, s.params["policy"],
+                                             s.obs_stats), k, args.eval_episodes)[0])
+  start = time.perf_counter()
+  state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(0), raw_env.observation_size)
+  key = jax.random.PRNGKey(1)
+  train_s, curve, first_chunk_s = 0.0, [], None
+  for c in range(args.chunks):
+    key, k = jax.random.split(key)
+    t0 = time.perf_counter()
+    state, _ = jax.block_until_ready(chunk(hp, state, k))
+    dt = time.perf_counter() - t0
+    if c == 0:
+      first_chunk_s = dt  # includes compilation
+    else:
+      train_s += dt
+    returns = np.asarray(eval_fn(state, jax.random.PRNGKey(100 + c)))
+    curve.append((float(state.env_steps), float(returns.mean())))
+    print(f"ours: {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
+  steps_after_first = (args.chunks - 1) * iters * config.steps_per_iteration
+  return {"steps": float(state.env_steps), "wall_s": time.perf_counter() - start,
+          "first_chunk_s": first_chunk_s,
+          "steps_per_s": steps_after_first / train_s if train_s else float("nan"),
+          "final_return": curve[-1][1], "curve": curve,
+          "batch": f"{config.num_envs} envs x {config.unroll_length} x {config.num_unrolls}"}
+
+
+def brax_ppo(args: Args) -> dict:
+  if not hasattr(jax, "device_put_replicated"):  # removed in jax 0.11; one-device shim
+    jax.device_put_replicated = lambda x, devices: jax.tree.map(
+        lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
+  from brax import envs as brax_envs
+  from brax.training.agents.ppo import train as brax_train
+  env = brax_envs.get_environment(args.task, backend="mjx")
+  times, curve = [time.perf_counter()], []
+
+  def progress(step, metrics):
+    times.append(time.perf_counter())
+    curve.append((float(step), float(metrics["eval/episode_reward"])))
+    print(f"brax: {step:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
+
+  brax_train.train(environment=env, num_timesteps=args.total_steps, num_evals=args.chunks + 1,
+                   reward_scaling=10, episode_length=1000, normalize_observations=True,
+                   action_repeat=1, unroll_length=5, num_minibatches=32,
+                   num_updates_per_batch=4, discounting=0.97, learning_rate=3e-4,
+                   entropy_cost=1e-2, num_envs=args.num_envs, batch_size=2048,
+                   seed=1, deterministic_eval=True, progress_fn=progress)
+  steps_after_first = curve[-1][0] - curve[0][0]
+  return {"steps": curve[-1][0], "wall_s": times[-1] - times[0],
+          "first_chunk_s": times[1] - times[0],
+          "steps_per_s": steps_after_first / (times[-1] - times[1]),
+          "final_return": curve[-1][1], "curve": curve}
+
+
+def main(args: Args) -> None:
+  raw_sps, raw_compile = raw_rollout(args.task, args.num_envs, args.raw_steps)
+  print(f"raw: {raw_sps:,.0f} steps/s (compile {raw_compile:.0f} s)", flush=True)
+  result = {"raw": {"steps_per_s": raw_sps, "compile_s": raw_compile}, "ours": ours(args)}
+  if not args.skip_brax:
+    result["brax"] = brax_ppo(args)
+  rows = [["raw rollout (random actions)", f"{raw_sps:,.0f}", "1.00x", "", "", ""]]
+  for name in ("ours", "brax"):
+    if name in result:
+      r = result[name]
+      rows.append([f"{name} PPO", f"{r['steps_per_s']:,.0f}",
+                   f"{r['steps_per_s'] / raw_sps:.2f}x", f"{r['steps']:.3g}",
+                   f"{r['wall_s']:.0f}", f"{r['final_return']:.0f}"])
+  table = common.markdown_table(
+      ["what", "env steps/s (after first chunk)", "vs raw", "steps", "wall s", "return"],
+      rows)
+  if "brax" in result:
+    table += (f"\n\nours / brax training steps/s: "
+              f"{result['ours']['steps_per_s'] / result['brax']['steps_per_s']:.2f}x")
+  print(table)
+  if args.save:
+    path = common.save_results(f"ppo_throughput_{args.task}", f"PPO throughput on MJX {args.task}",
+                               table + "\n", result, "python " + " ".join(sys.argv))
+    print(f"saved {path}")
+
+
+if __name__ == "__main__":
+  main(tyro.cli(Args))

@@ -1,0 +1,79 @@
+"""Saving and restoring pytrees with orbax, and the small JSON files beside them."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+
+class CheckpointError(ValueError):
+  """A checkpoint that is missing or does not fit what it is restored into."""
+
+
+def save_pytree(path: str | os.PathLike, tree: Any) -> None:
+  """Writes ``tree`` (arrays as leaves) to the directory ``path``, replacing it.
+
+  Leaves are stored flat, by position; zero-size arrays (MJX keeps some, e.g. ``act`` of
+  a model without activations), which orbax refuses, are rebuilt from the template on
+  restore. ``structure.txt`` records the tree's structure so a mismatch reads clearly.
+  """
+  path = Path(path).absolute()
+  leaves, treedef = jax.tree.flatten(jax.device_get(tree))
+  payload = {f"{i:05d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x) > 0}
+  checkpointer = ocp.StandardCheckpointer()
+  checkpointer.save(path / "leaves", payload, force=True)
+  checkpointer.wait_until_finished()
+  (path / "structure.txt").write_text(f"{len(leaves)}\n{treedef}\n")
+
+
+def restore_pytree(path: str | os.PathLike, template: Any) -> Any:
+  """Reads the directory ``path`` into the structure, shapes and dtypes of ``template``."""
+  path = Path(path).absolute()
+  if not (path / "structure.txt").is_file():
+    raise CheckpointError(f"{path}: no checkpoint there")
+  leaves, treedef = jax.tree.flatten(template)
+  if (path / "structure.txt").read_text() != f"{len(leaves)}\n{treedef}\n":
+    raise CheckpointError(f"{path}: checkpoint holds a differently structured state "
+                          f"(another algorithm, task or network size?)")
+  abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype)
+              for i, x in enumerate(leaves) if np.size(x) > 0}
+  try:
+    payload = ocp.StandardCheckpointer().restore(path / "leaves", abstract)
+  except Exception as e:  # orbax raises several types for a mismatched tree
+    first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    raise CheckpointError(f"{path}: does not match the expected structure ({first})") from e
+  restored = [payload[f"{i:05d}"] if np.size(x) > 0 else np.zeros(np.shape(x), np.asarray(x).dtype)
+              for i, x in enumerate(leaves)]
+  return jax.tree.unflatten(treedef, restored)
+
+
+def write_json(path: str | os.PathLike, obj: Any) -> None:
+  """Writes ``obj`` as indented JSON atomically (temp file, then rename)."""
+  path = Path(path)
+  tmp = path.with_suffix(path.suffix + ".tmp")
+  tmp.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+  os.replace(tmp, path)
+
+
+def read_json(path: str | os.PathLike) -> Any:
+  path = Path(path)
+  if not path.is_file():
+    raise CheckpointError(f"{path}: file not found")
+  try:
+    return json.loads(path.read_text())
+  except json.JSONDecodeError as e:
+    raise CheckpointError(f"{path}: not valid JSON ({e.msg} at line {e.lineno})") from e
+
+
+def _json_default(x):
+  if isinstance(x, (np.generic, np.ndarray)) or hasattr(x, "__array__"):
+    return np.asarray(x).tolist()
+  if isinstance(x, Path):
+    return str(x)
+  raise TypeError(f"not JSON serialisable: {type(x).__name__}")

@@ -1,0 +1,54 @@
+"""What the command-line scripts share: user errors as one line and exit code 2."""
+
+from __future__ import annotations
+
+import datetime
+import subprocess
+import sys
+from pathlib import Path
+from typing import Callable
+
+from cgail_jax import checkpoint, envs, runs
+
+USER_ERRORS = (envs.UnknownTaskError, runs.RunError, checkpoint.CheckpointError,
+               FileExistsError, FileNotFoundError, ValueError)
+EXIT_USAGE = 2
+EXIT_DIVERGED = 3
+
+
+def guarded(main: Callable[[], object]) -> int:
+  """Runs ``main``; a user error prints ``error: ...`` on stderr and returns 2."""
+  try:
+    main()
+  except runs.TrainingDiverged as e:
+    print(f"error: training diverged at {e}; the last good checkpoint is kept",
+          file=sys.stderr)
+    return EXIT_DIVERGED
+  except USER_ERRORS as e:
+    message = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    print(f"error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+  return 0
+
+
+def timestamp() -> str:
+  return datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+
+
+def git_commit() -> str:
+  """The checkout's commit (with ``-dirty`` if it has changes), or ``unknown``."""
+  root = Path(__file__).resolve().parent.parent
+  try:
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                          text=True, check=True).stdout.strip()
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                           cwd=root, capture_output=True, text=True).stdout.strip()
+    return head + ("-dirty" if dirty else "")
+  except (OSError, subprocess.CalledProcessError):
+    return "unknown"
+
+
+def device_description() -> str:
+  import jax
+  d = jax.devices()[0]
+  return f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)} ({d.platform})"

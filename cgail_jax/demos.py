@@ -1,0 +1,501 @@
+"""Expert demonstrations: save, load, validate, and sample them on the accelerator.
+
+On disk a task's demos are two files in ``<data_dir>/demos/``:
+
+* ``<task>.npz``: the trajectory layout of HumanCompatibleAI ``imitation``'s npz files
+  (its old ``types.save``): ``obs`` float32 [sum(T_i + 1), obs_size] (each trajectory
+  contributes its T_i + 1 observations, the final one included), ``acts`` float32
+  [sum(T_i), act_size], ``rews`` float32 [sum(T_i)] (absent when the rewards are unknown),
+  ``terminal`` bool [n_traj] (the episode ended by termination, not by the time limit) and
+  ``indices`` int64 [n_traj - 1] = ``cumsum(T)[:-1]``, the split points of ``acts``. No
+  ``infos``: without object arrays the file loads with ``allow_pickle=False``.
+* ``<task>.json``: the sidecar: task and sizes, solver settings, expert and random return
+  statistics, trajectory lengths, the git commit and date that made it, ``format_version``
+  and ``sha256`` (see ``checksum``).
+
+The data directory is ``<repo>/data`` unless ``$CGAIL_DATA_DIR`` or a ``data_dir``
+argument says otherwise. Every problem a user can cause raises ``DemoError`` with one line naming the file.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import math
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from cgail_jax import envs
+
+FORMAT_VERSION = 1
+MIN_RANDOM_EPISODES = 50
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DATA_DIR_ENV = "CGAIL_DATA_DIR"
+
+# Keys of an npz in this format; ``infos`` is tolerated (never unpickled) and not hashed.
+_REQUIRED_KEYS = ("obs", "acts", "terminal", "indices")
+_HASHED_KEYS = _REQUIRED_KEYS + ("rews",)
+
+
+class DemoError(ValueError):
+  """A demonstration file, sidecar or argument that is missing, corrupt or inconsistent."""
+
+
+class DemoExistsError(DemoError, FileExistsError):
+  """``save`` or ``export_imitation`` would replace an existing file."""
+
+
+class UnknownDemoTaskError(DemoError, envs.UnknownTaskError):
+  """A task name that is not one of ``envs.TASKS``."""
+
+
+class Trajectories(NamedTuple):
+  """A set of trajectories, concatenated as in the npz (numpy, on the host)."""
+
+  obs: np.ndarray  # float32 [sum(T_i + 1), obs_size]
+  acts: np.ndarray  # float32 [sum(T_i), act_size]
+  rews: np.ndarray | None  # float32 [sum(T_i)], None when the rewards are unknown
+  terminal: np.ndarray  # bool [n_traj]
+  lengths: np.ndarray  # int64 [n_traj], T_i >= 1
+
+  @classmethod
+  def from_episodes(cls, obs: Sequence, acts: Sequence, rews: Sequence | None,
+                    terminal: Sequence[bool]) -> "Trajectories":
+    """Concatenates per-episode arrays: obs[i] [T_i + 1, obs_size], acts[i] [T_i, act_size],
+    rews[i] [T_i] (or ``rews=None``), terminal [n_traj]."""
+    lengths = np.array([len(a) for a in acts], np.int64)
+    for i, t in enumerate(lengths):
+      if len(obs[i]) != t + 1 or (rews is not None and len(rews[i]) != t):
+        raise DemoError(f"episode {i}: {len(obs[i])} obs, {t} actions, "
+                        f"{'-' if rews is None else len(rews[i])} rewards; need T + 1, T, T")
+    return cls(
+        obs=np.concatenate(obs).astype(np.float32),
+        acts=np.concatenate(acts).astype(np.float32),
+        rews=None if rews is None else np.concatenate(rews).astype(np.float32),
+        terminal=np.asarray(terminal, bool),
+        lengths=lengths)
+
+  @property
+  def indices(self) -> np.ndarray:
+    """int64 [n_traj - 1]: where ``acts`` splits into trajectories."""
+    return np.cumsum(self.lengths)[:-1].astype(np.int64)
+
+  def returns(self) -> np.ndarray:
+    """float64 [n_traj]: undiscounted return of each trajectory (NaN when no rewards)."""
+    if self.rews is None:
+      return np.full(len(self.lengths), np.nan)
+    starts = np.concatenate([[0], self.indices])
+    return np.add.reduceat(self.rews.astype(np.float64), starts)
+
+  def arrays(self) -> dict[str, np.ndarray]:
+    """The npz arrays of this format, by key."""
+    out = {"obs": self.obs, "acts": self.acts, "terminal": self.terminal,
+           "indices": self.indices}
+    if self.rews is not None:
+      out["rews"] = self.rews
+    return out
+
+
+class ExpertBatch(NamedTuple):
+  """A batch of expert transitions."""
+
+  obs: jax.Array  # float32 [B, obs_size], s_t
+  action: jax.Array  # float32 [B, act_size]
+  next_obs: jax.Array  # float32 [B, obs_size], s_{t+1}
+  done: jax.Array  # float32 [B], 1 where s_{t+1} is terminal
+
+
+@struct.dataclass
+class ExpertData:
+  """Every expert transition, on the device; pass it into jitted code (``meta`` is static)."""
+
+  obs: jax.Array  # float32 [N, obs_size], s_t
+  action: jax.Array  # float32 [N, act_size]
+  next_obs: jax.Array  # float32 [N, obs_size], s_{t+1}
+  done: jax.Array  # float32 [N], 1 on the last transition of a terminal trajectory
+  trajectory_returns: jax.Array  # float32 [n_traj], NaN when the rewards are unknown
+  meta: dict = struct.field(pytree_node=False, default_factory=dict)  # the sidecar
+
+  @classmethod
+  def from_trajectories(cls, trajectories: Trajectories, meta: dict | None = None
+                        ) -> "ExpertData":
+    """Flattens ``trajectories`` into transitions (s_t, a_t, s_{t+1}, done_t)."""
+    t = trajectories
+    last_obs = np.cumsum(t.lengths + 1) - 1  # each trajectory's final observation
+    rows = np.setdiff1d(np.arange(len(t.obs)), last_obs)
+    done = np.zeros(len(t.acts), np.float32)
+    done[np.cumsum(t.lengths) - 1] = t.terminal.astype(np.float32)
+    return cls(obs=jnp.asarray(t.obs[rows]), action=jnp.asarray(t.acts),
+               next_obs=jnp.asarray(t.obs[rows + 1]), done=jnp.asarray(done),
+               trajectory_returns=jnp.asarray(t.returns(), jnp.float32),
+               meta=dict(meta or {}))
+
+  @property
+  def num_transitions(self) -> int:
+    return self.obs.shape[0]
+
+
+def sample(expert_data: ExpertData, key: jax.Array, batch_size: int) -> ExpertBatch:
+  """``batch_size`` transitions drawn uniformly with replacement; jittable with
+  ``batch_size`` static. Returns an ``ExpertBatch`` (obs, action, next_obs, done)."""
+  idx = jax.random.randint(key, (batch_size,), 0, expert_data.obs.shape[0])
+  return ExpertBatch(expert_data.obs[idx], expert_data.action[idx],
+                     expert_data.next_obs[idx], expert_data.done[idx])
+
+
+def checksum(arrays: dict[str, np.ndarray]) -> str:
+  """sha256 hex digest of ``arrays``: for each key in sorted order, the ASCII bytes of
+  ``f"{key}\\0{a.dtype.str}\\0{','.join(map(str, a.shape))}\\0"`` followed by
+  ``np.ascontiguousarray(a).tobytes()`` (C order), all fed to one sha256."""
+  h = hashlib.sha256()
+  for key in sorted(arrays):
+    a = np.asarray(arrays[key])
+    h.update(f"{key}\0{a.dtype.str}\0{','.join(map(str, a.shape))}\0".encode("ascii"))
+    h.update(np.ascontiguousarray(a).tobytes())
+  return h.hexdigest()
+
+
+def data_root(override: str | os.PathLike | None = None) -> Path:
+  """The data directory: ``override``, else ``$CGAIL_DATA_DIR``, else ``<repo>/data``."""
+  if override is not None:
+    return Path(override)
+  return Path(os.environ.get(DATA_DIR_ENV) or REPO_ROOT / "data")
+
+
+def demo_path(task: str, path: str | os.PathLike | None = None,
+              data_dir: str | os.PathLike | None = None) -> Path:
+  """Where ``task``'s npz lives: ``path`` if given, else ``<data_dir>/demos/<task>.npz``."""
+  _spec(task)
+  return Path(path) if path is not None else data_root(data_dir) / "demos" / f"{task}.npz"
+
+
+def sidecar_path(npz_path: str | os.PathLike) -> Path:
+  return Path(npz_path).with_suffix(".json")
+
+
+def _spec(task: str) -> envs.TaskSpec:
+  try:
+    return envs.task_spec(task)
+  except envs.UnknownTaskError as e:
+    raise UnknownDemoTaskError(str(e)) from None
+
+
+def _check_trajectories(t: Trajectories, where: Path | str, spec: envs.TaskSpec) -> None:
+  """Raises DemoError unless ``t`` has the task's sizes, consistent lengths, finite values."""
+  n = len(t.lengths)
+  checks = [
+      (t.obs.ndim == 2 and t.obs.shape[1] == spec.observation_size,
+       f"obs has shape {t.obs.shape}, expected [rows, {spec.observation_size}]"),
+      (t.acts.ndim == 2 and t.acts.shape[1] == spec.action_size,
+       f"acts has shape {t.acts.shape}, expected [rows, {spec.action_size}]"),
+      (n >= 1 and np.all(t.lengths >= 1), "every trajectory needs at least one action"),
+      (t.terminal.shape == (n,), f"terminal has shape {t.terminal.shape}, expected ({n},)"),
+      (len(t.acts) == t.lengths.sum(),
+       f"acts has {len(t.acts)} rows but indices/terminal give {t.lengths.sum()}"),
+      (len(t.obs) == t.lengths.sum() + n,
+       f"obs has {len(t.obs)} rows, expected {t.lengths.sum() + n} (T + 1 per trajectory)"),
+      (t.rews is None or t.rews.shape == (len(t.acts),),
+       f"rews has shape {None if t.rews is None else t.rews.shape}, expected "
+       f"({len(t.acts)},)"),
+  ]
+  for ok, what in checks:
+    if not ok:
+      raise DemoError(f"{where}: {what}")
+  for key, a in t.arrays().items():
+    if a.dtype.kind == "f" and not np.all(np.isfinite(a)):
+      raise DemoError(f"{where}: {key} has {np.size(a) - np.isfinite(a).sum()} NaN/inf "
+                      "values")
+
+
+def _lengths_from(indices: np.ndarray, n_traj: int, n_acts: int, where) -> np.ndarray:
+  """T_i from imitation's ``indices`` (split points of acts), checked."""
+  if indices.ndim != 1 or len(indices) != n_traj - 1:
+    raise DemoError(f"{where}: indices has shape {indices.shape}, expected ({n_traj - 1},) "
+                    f"for the {n_traj} trajectories of terminal")
+  if indices.size and (indices.dtype.kind not in "iuf" or np.any(indices != np.round(indices))):
+    raise DemoError(f"{where}: indices must be integers, got dtype {indices.dtype}")
+  bounds = np.concatenate([[0], indices.astype(np.int64), [n_acts]])
+  lengths = np.diff(bounds)
+  if np.any(lengths < 1):
+    raise DemoError(f"{where}: indices {indices.tolist()[:8]} are not strictly increasing "
+                    f"within (0, {n_acts})")
+  return lengths
+
+
+def _open_npz(path: Path) -> dict[str, np.ndarray]:
+  """The arrays of ``path`` except ``infos`` (never unpickled)."""
+  if not path.is_file():
+    raise DemoError(f"{path}: no such demo file")
+  try:
+    with np.load(path, allow_pickle=False) as npz:
+      return {k: npz[k] for k in npz.files if k != "infos"}
+  except Exception as e:  # noqa: BLE001 -- a corrupt zip raises many types (zlib.error,
+    # BadZipFile, NotImplementedError for garbled flags, ...); all mean "unreadable"
+    first_line = (str(e).splitlines() or [""])[0]
+    raise DemoError(f"{path}: not a readable npz ({type(e).__name__}: {first_line})") from None
+
+
+def _trajectories_from(arrays: dict[str, np.ndarray], where) -> Trajectories:
+  missing = [k for k in _REQUIRED_KEYS if k not in arrays]
+  if missing:
+    raise DemoError(f"{where}: missing arrays {missing}; has {sorted(arrays)}")
+  obs, acts, terminal = arrays["obs"], arrays["acts"], arrays["terminal"]
+  if terminal.ndim != 1 or len(terminal) == 0:
+    raise DemoError(f"{where}: terminal has shape {terminal.shape}, expected [n_traj >= 1]")
+  lengths = _lengths_from(arrays["indices"], len(terminal), len(acts), where)
+  return Trajectories(obs, acts, arrays.get("rews"), terminal, lengths)
+
+
+def _read_json(path: Path) -> dict:
+  if not path.is_file():
+    raise DemoError(f"{path}: no such sidecar file (every demo npz needs its .json)")
+  try:
+    meta = json.loads(path.read_text())
+  except (json.JSONDecodeError, UnicodeDecodeError) as e:
+    raise DemoError(f"{path}: sidecar is not valid JSON ({e})") from None
+  if not isinstance(meta, dict):
+    raise DemoError(f"{path}: sidecar must hold a JSON object")
+  return meta
+
+
+def read_meta(task: str, path: str | os.PathLike | None = None,
+              data_dir: str | os.PathLike | None = None) -> dict:
+  """The sidecar of ``task``'s demos (the npz is not read), checked against the task."""
+  spec = _spec(task)
+  side = sidecar_path(demo_path(task, path, data_dir))
+  meta = _read_json(side)
+  missing = [k for k in ("format_version", "task", "observation_size", "action_size",
+                         "sha256", "has_rewards") if k not in meta]
+  if missing:
+    raise DemoError(f"{side}: sidecar lacks {missing}")
+  if meta["format_version"] != FORMAT_VERSION:
+    raise DemoError(f"{side}: format_version {meta['format_version']!r}, this code reads "
+                    f"{FORMAT_VERSION}")
+  if meta["task"] != task:
+    raise DemoError(f"{side}: sidecar is for task {meta['task']!r}, not {task!r}")
+  sizes = (meta["observation_size"], meta["action_size"])
+  if sizes != (spec.observation_size, spec.action_size):
+    raise DemoError(f"{side}: sidecar gives obs/action sizes {sizes}, task {task!r} has "
+                    f"({spec.observation_size}, {spec.action_size})")
+  return meta
+
+
+def read_trajectories(task: str, path: str | os.PathLike | None = None,
+                      data_dir: str | os.PathLike | None = None
+                      ) -> tuple[Trajectories, dict]:
+  """``task``'s demos as stored (numpy, host) and the sidecar, after every check."""
+  npz = demo_path(task, path, data_dir)
+  if not npz.is_file():
+    raise DemoError(f"{npz}: no such demo file")
+  meta = read_meta(task, npz)
+  arrays = _open_npz(npz)
+  unknown = sorted(set(arrays) - set(_HASHED_KEYS))
+  if unknown:
+    raise DemoError(f"{npz}: unexpected arrays {unknown}")
+  if checksum(arrays) != meta["sha256"]:
+    raise DemoError(f"{npz}: checksum mismatch with {sidecar_path(npz).name} (file changed "
+                    "or corrupt)")
+  if ("rews" in arrays) != bool(meta["has_rewards"]):
+    raise DemoError(f"{npz}: has_rewards={meta['has_rewards']} in the sidecar but rews is "
+                    f"{'present' if 'rews' in arrays else 'absent'}")
+  for key, dtype in (("obs", np.float32), ("acts", np.float32), ("rews", np.float32),
+                     ("terminal", np.bool_), ("indices", np.int64)):
+    if key in arrays and arrays[key].dtype != dtype:
+      raise DemoError(f"{npz}: {key} is {arrays[key].dtype}, expected {np.dtype(dtype)}")
+  t = _trajectories_from(arrays, npz)
+  _check_trajectories(t, npz, envs.TASKS[task])
+  if meta.get("num_trajectories", len(t.lengths)) != len(t.lengths):
+    raise DemoError(f"{npz}: {len(t.lengths)} trajectories but the sidecar says "
+                    f"{meta['num_trajectories']}")
+  return t, meta
+
+
+def load(task: str, path: str | os.PathLike | None = None,
+         data_dir: str | os.PathLike | None = None) -> ExpertData:
+  """``task``'s demos as device transitions, validated (see ``read_trajectories``).
+
+  Returns ``ExpertData``: obs/next_obs float32 [N, obs_size], action float32 [N, act_size],
+  done float32 [N], trajectory_returns float32 [n_traj], meta (the sidecar dict).
+  """
+  return ExpertData.from_trajectories(*read_trajectories(task, path, data_dir))
+
+
+def _git_commit() -> str | None:
+  try:
+    out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
+                         text=True, timeout=10)
+  except (OSError, subprocess.SubprocessError):
+    return None
+  return out.stdout.strip() if out.returncode == 0 else None
+
+
+def _stats(x: np.ndarray) -> tuple[float, float]:
+  x = np.asarray(x, np.float64)
+  return float(x.mean()), float(x.std())
+
+
+def _sidecar(t: Trajectories, meta: dict, where: Path) -> dict:
+  """The sidecar for ``t``: the caller's ``meta`` plus the fields derived from the arrays."""
+  spec = envs.TASKS[meta["task"]]
+  out = dict(meta)
+  if not isinstance(out.get("solver"), dict):
+    raise DemoError(f"{where}: meta needs 'solver', a dict of the solver settings used")
+  if "random_returns" in out:
+    out["random_returns"] = [float(r) for r in np.asarray(out["random_returns"]).ravel()]
+    (out["random_return_mean"], out["random_return_std"]) = _stats(out["random_returns"])
+    out["num_random_episodes"] = len(out["random_returns"])
+  missing = [k for k in ("random_return_mean", "random_return_std", "num_random_episodes")
+             if k not in out]
+  if missing:
+    raise DemoError(f"{where}: meta needs 'random_returns' or {missing}")
+  if out["num_random_episodes"] < MIN_RANDOM_EPISODES:
+    raise DemoError(f"{where}: {out['num_random_episodes']} random episodes, need >= "
+                    f"{MIN_RANDOM_EPISODES}")
+  derived = {
+      "observation_size": spec.observation_size, "action_size": spec.action_size,
+      "num_trajectories": len(t.lengths), "num_transitions": int(t.lengths.sum()),
+      "num_terminal": int(t.terminal.sum()),
+      "trajectory_lengths": {"min": int(t.lengths.min()), "max": int(t.lengths.max()),
+                             "mean": float(t.lengths.mean())},
+      "has_rewards": t.rews is not None,
+  }
+  if t.rews is not None:
+    derived["expert_return_mean"], derived["expert_return_std"] = _stats(t.returns())
+  elif not {"expert_return_mean", "expert_return_std"} <= set(out):
+    raise DemoError(f"{where}: demos without rewards need expert_return_mean and "
+                    "expert_return_std in meta")
+  for key, value in derived.items():
+    given = out.get(key, value)
+    same = (isinstance(given, (int, float)) and math.isclose(given, value, rel_tol=1e-6,
+                                                             abs_tol=1e-6)
+            if isinstance(value, float) else given == value)
+    if not same:
+      raise DemoError(f"{where}: meta gives {key}={given!r} but the demos give {value!r}")
+    out[key] = value
+  if "git_commit" not in out:
+    out["git_commit"] = _git_commit()
+  out["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+  out["format_version"] = FORMAT_VERSION
+  out["sha256"] = checksum(t.arrays())
+  return out
+
+
+def _json_default(x):
+  """numpy scalars and arrays in ``meta`` become JSON numbers and lists."""
+  if isinstance(x, (np.generic, np.ndarray)):
+    return x.tolist()
+  raise TypeError(f"{type(x).__name__} is not JSON-serialisable")
+
+
+def _atomic_write(path: Path, write) -> None:
+  """Calls ``write(file)`` on a temp file next to ``path``, then renames it to ``path``."""
+  path.parent.mkdir(parents=True, exist_ok=True)
+  fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+  try:
+    with os.fdopen(fd, "wb") as f:
+      write(f)
+    os.replace(tmp, path)
+  except BaseException:
+    Path(tmp).unlink(missing_ok=True)
+    raise
+
+
+def _refuse_existing(paths: Sequence[Path], overwrite: bool) -> None:
+  for p in paths:
+    if p.exists() and not overwrite:
+      raise DemoExistsError(f"{p}: already exists (pass overwrite=True to replace it)")
+
+
+def _canonical(t: Trajectories) -> Trajectories:
+  return Trajectories(np.asarray(t.obs, np.float32), np.asarray(t.acts, np.float32),
+                      None if t.rews is None else np.asarray(t.rews, np.float32),
+                      np.asarray(t.terminal, bool), np.asarray(t.lengths, np.int64))
+
+
+def save(path_npz: str | os.PathLike, trajectories: Trajectories, meta: dict,
+         overwrite: bool = False) -> dict:
+  """Writes ``trajectories`` to ``path_npz`` and its sidecar ``.json``, each atomically.
+
+  ``meta`` must hold ``task``, ``solver`` (a dict) and either ``random_returns`` (>= 50
+  episodes) or ``random_return_mean``, ``random_return_std`` and ``num_random_episodes``;
+  ``expert_return_mean``/``_std`` too when the demos have no rewards (else they are
+  computed, population std). ``git_commit`` defaults to ``git rev-parse HEAD`` (None if
+  that fails); other keys are kept. Arrays are stored as float32/bool/int64. The npz is
+  replaced before the sidecar, so a crash in between shows as a checksum mismatch, never
+  as wrong data. Returns the sidecar dict.
+  """
+  path = Path(path_npz)
+  if path.suffix != ".npz":
+    raise DemoError(f"{path}: demo files end in .npz")
+  if "task" not in meta:
+    raise DemoError(f"{path}: meta needs 'task'")
+  spec = _spec(meta["task"])
+  side = sidecar_path(path)
+  _refuse_existing([path, side], overwrite)
+  t = _canonical(trajectories)
+  _check_trajectories(t, path, spec)
+  sidecar = _sidecar(t, meta, path)
+  try:
+    text = json.dumps(sidecar, indent=2, sort_keys=True, allow_nan=False,
+                      default=_json_default) + "\n"
+  except (TypeError, ValueError) as e:
+    raise DemoError(f"{path}: meta is not JSON-serialisable without NaN ({e})") from None
+  _atomic_write(path, lambda f: np.savez_compressed(f, **t.arrays()))
+  _atomic_write(side, lambda f: f.write(text.encode()))
+  return sidecar
+
+
+def export_imitation(trajectories_or_task: Trajectories | str, out_path: str | os.PathLike,
+                     *, data_dir: str | os.PathLike | None = None, infos: bool = True,
+                     overwrite: bool = False) -> Path:
+  """Writes the plain ``imitation`` npz (no sidecar) that its ``serialize.load`` reads.
+
+  Given a task name, its shipped demos are read (and validated) first. With ``infos``
+  (the default, which imitation's loader needs) an object array of empty dicts is written,
+  as imitation does; reading it back then needs ``allow_pickle=True``.
+  """
+  if isinstance(trajectories_or_task, str):
+    t, _ = read_trajectories(trajectories_or_task, data_dir=data_dir)
+  else:
+    t = _canonical(trajectories_or_task)
+  out = Path(out_path)
+  _refuse_existing([out], overwrite)
+  arrays = t.arrays()
+  if infos:
+    arrays["infos"] = np.full(len(t.acts), {}, dtype=object)
+  _atomic_write(out, lambda f: np.savez_compressed(f, **arrays))
+  return out
+
+
+def import_imitation(npz_path: str | os.PathLike, task: str) -> Trajectories:
+  """Reads an npz written by ``imitation`` (its ``types.save`` npz layout) for ``task``.
+
+  ``infos`` may be present; it is ignored and never unpickled. ``rews`` may be absent:
+  then ``Trajectories.rews`` is None, and ``save`` needs the expert return statistics in
+  ``meta``. Arrays are cast to float32; shapes, lengths and finiteness are checked.
+  """
+  spec = _spec(task)
+  path = Path(npz_path)
+  arrays = _open_npz(path)
+  if "terminal" in arrays and arrays["terminal"].dtype.kind not in "bui":
+    raise DemoError(f"{path}: terminal is {arrays['terminal'].dtype}, expected bool")
+  t = _canonical(_trajectories_from(arrays, path))
+  _check_trajectories(t, path, spec)
+  return t
+
+
+__all__ = [
+    "DemoError", "DemoExistsError", "ExpertBatch", "ExpertData", "FORMAT_VERSION",
+    "Trajectories", "UnknownDemoTaskError", "checksum", "data_root", "demo_path",
+    "export_imitation", "import_imitation", "load", "read_meta", "read_trajectories",
+    "sample", "save", "sidecar_path",
+]

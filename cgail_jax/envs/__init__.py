@@ -1,0 +1,109 @@
+"""The five MuJoCo tasks of the paper on MJX, looked up by name.
+
+``make(name)`` returns an unbatched brax ``Env`` on the MJX pipeline with this project's
+solver settings (see ``solver.py``); ``wrap_for_training`` adds batching, the 1000-step time
+limit and automatic reset. Termination (the agent fell) and truncation (the time limit) are
+kept apart: ``state.done`` is either, ``state.info["truncation"]`` marks the time limit, and
+``state.info["final_obs"]`` holds the observation reached before an automatic reset, which
+the value target bootstraps from on truncation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+from brax.envs import ant, half_cheetah, hopper, walker2d
+from brax.envs.base import Env, State, Wrapper
+from brax.envs.wrappers import training as brax_training
+
+from cgail_jax.envs import solver as solver_lib
+from cgail_jax.envs.swimmer import MJXSwimmer
+
+EPISODE_LENGTH = 1000
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskSpec:
+  """Static facts about a task: its constructor and sizes."""
+
+  constructor: Callable[..., Env]
+  observation_size: int
+  action_size: int
+
+
+TASKS: dict[str, TaskSpec] = {
+    "ant": TaskSpec(ant.Ant, 27, 8),
+    "halfcheetah": TaskSpec(half_cheetah.Halfcheetah, 17, 6),
+    "hopper": TaskSpec(hopper.Hopper, 11, 3),
+    "swimmer": TaskSpec(MJXSwimmer, 8, 2),
+    "walker2d": TaskSpec(walker2d.Walker2d, 17, 6),
+}
+
+
+class UnknownTaskError(ValueError):
+  """A task name that is not one of ``TASKS``."""
+
+
+def task_spec(name: str) -> TaskSpec:
+  """The spec of task ``name``; raises ``UnknownTaskError`` with the valid names."""
+  if name not in TASKS:
+    raise UnknownTaskError(
+        f"unknown task {name!r}; valid tasks: {', '.join(sorted(TASKS))}")
+  return TASKS[name]
+
+
+def make(name: str, settings: str | solver_lib.SolverSettings = "tuned") -> Env:
+  """An unbatched MJX env for task ``name``.
+
+  Args:
+    name: one of ``TASKS``.
+    settings: ``"tuned"`` (this project's measured choice, the default), ``"brax"`` (the
+      solver settings brax ships), or explicit ``SolverSettings``.
+  """
+  spec = task_spec(name)
+  if name == "swimmer":
+    env = spec.constructor()
+  else:
+    env = spec.constructor(backend="mjx")
+  chosen = solver_lib.resolve(name, settings)
+  env.sys = solver_lib.apply(env.sys, chosen)
+  return env
+
+
+class FinalObsWrapper(Wrapper):
+  """Records the observation of each step before an automatic reset can replace it.
+
+  Sits between the episode wrapper and brax's ``AutoResetWrapper``, which swaps in the
+  first observation on ``done`` but leaves ``info`` alone.
+  """
+
+  def reset(self, rng) -> State:
+    state = self.env.reset(rng)
+    state.info["final_obs"] = state.obs
+    return state
+
+  def step(self, state: State, action) -> State:
+    state = self.env.step(state, action)
+    state.info["final_obs"] = state.obs
+    return state
+
+
+def wrap_for_training(env: Env, episode_length: int = EPISODE_LENGTH) -> Env:
+  """Batches ``env`` over a leading axis, adds the time limit and automatic reset.
+
+  ``reset`` then takes keys of shape [B, 2] and returns a batched ``State``; ``step``
+  takes actions float32 [B, action_size]. After reset an env restarts from its own first
+  initial state (brax's ``AutoResetWrapper`` convention: cheap, and B envs still start
+  from B different states).
+  """
+  env = brax_training.VmapWrapper(env)
+  env = brax_training.EpisodeWrapper(env, episode_length, action_repeat=1)
+  env = FinalObsWrapper(env)
+  return brax_training.AutoResetWrapper(env)
+
+
+__all__ = [
+    "EPISODE_LENGTH", "TASKS", "TaskSpec", "UnknownTaskError", "make", "task_spec",
+    "wrap_for_training", "FinalObsWrapper",
+]

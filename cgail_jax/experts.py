@@ -1,0 +1,118 @@
+"""Expert policies: per-task PPO defaults, and saving/loading a trained expert.
+
+An expert directory (``data/experts/<task>/``) holds ``policy/`` (orbax: the Gaussian
+policy's parameters and the observation normaliser) and ``expert.json`` (the network
+shape, solver settings, training steps and evaluation return), which is all DAgger, the
+demonstrations and the benchmarks need to query the expert later.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from cgail_jax import checkpoint, envs, evaluation, networks
+from cgail_jax.normalization import RunningStats
+from cgail_jax.ppo import PPOConfig, PPOHParams
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+EXPERT_JSON = "expert.json"
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpertRecipe:
+  """How an expert for one task is trained: PPO sizes, PPO scalars, a step budget."""
+
+  config: PPOConfig
+  hparams: PPOHParams
+  total_steps: int
+
+
+# Ant: brax's published MJX Ant PPO settings (4096 envs, unroll 5, batch 2048 x 32
+# minibatches, 4 updates, discount 0.97, reward scaling 10, entropy 1e-2). The others
+# use longer unrolls and a smaller entropy bonus, as brax's HalfCheetah/Hopper settings do.
+_LOCOMOTION = PPOConfig(num_envs=4096, unroll_length=20, num_unrolls=4,
+                        num_minibatches=32, num_epochs=8)
+RECIPES: dict[str, ExpertRecipe] = {
+    "ant": ExpertRecipe(
+        PPOConfig(num_envs=4096, unroll_length=5, num_unrolls=16, num_minibatches=32,
+                  num_epochs=4),
+        PPOHParams(learning_rate=3e-4, entropy_cost=1e-2, discount=0.97, reward_scale=10.0),
+        50_000_000),
+    "halfcheetah": ExpertRecipe(
+        _LOCOMOTION,
+        PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.95, reward_scale=1.0),
+        50_000_000),
+    "hopper": ExpertRecipe(
+        _LOCOMOTION,
+        PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.99, reward_scale=1.0),
+        30_000_000),
+    "swimmer": ExpertRecipe(
+        _LOCOMOTION,
+        PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.995, reward_scale=10.0),
+        30_000_000),
+    "walker2d": ExpertRecipe(
+        _LOCOMOTION,
+        PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.99, reward_scale=1.0),
+        30_000_000),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Expert:
+  """A trained policy that can be queried on device."""
+
+  task: str
+  actor_critic: networks.ActorCritic
+  policy_params: Any
+  obs_stats: RunningStats
+  info: dict
+
+  def policy_fn(self, deterministic: bool = True) -> evaluation.PolicyFn:
+    return evaluation.gaussian_policy_fn(self.actor_critic, self.policy_params,
+                                         self.obs_stats, deterministic)
+
+  def mean_action(self, obs):
+    """The expert's action (mean, clipped) for raw observations float32 [..., obs]."""
+    mean, _ = self.actor_critic.policy.apply(self.policy_params,
+                                             self.obs_stats.normalize(obs))
+    return networks.env_action(mean)
+
+
+def default_dir(task: str) -> Path:
+  return REPO_ROOT / "data" / "experts" / task
+
+
+def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: RunningStats,
+         info: dict) -> None:
+  """Writes an expert directory (replacing ``policy/`` and ``expert.json``)."""
+  directory = Path(directory)
+  directory.mkdir(parents=True, exist_ok=True)
+  checkpoint.save_pytree(directory / "policy",
+                         {"policy": policy_params, "obs_stats": obs_stats})
+  meta = dict(info, task=task, policy_hidden=list(config.policy_hidden),
+              activation=config.activation,
+              observation_size=int(obs_stats.mean.shape[0]))
+  checkpoint.write_json(directory / EXPERT_JSON, meta)
+
+
+def load(task: str, directory=None) -> Expert:
+  """Loads the expert for ``task`` (default ``data/experts/<task>/``)."""
+  spec = envs.task_spec(task)
+  directory = Path(directory) if directory is not None else default_dir(task)
+  meta = checkpoint.read_json(directory / EXPERT_JSON)
+  if meta.get("task") != task:
+    raise checkpoint.CheckpointError(
+        f"{directory / EXPERT_JSON}: expert is for task {meta.get('task')!r}, not {task!r}")
+  ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
+                                  activation=meta["activation"])
+  template = {
+      "policy": ac.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, spec.observation_size))),
+      "obs_stats": RunningStats.create(spec.observation_size),
+  }
+  tree = checkpoint.restore_pytree(directory / "policy", template)
+  return Expert(task, ac, tree["policy"], tree["obs_stats"], meta)

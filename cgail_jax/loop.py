@@ -1,0 +1,59 @@
+"""The host loop every trainer shares: run a compiled chunk, then log, evaluate, save."""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable
+
+import jax
+from tqdm.auto import tqdm
+
+from cgail_jax import runs
+
+# chunk_fn(state, key) -> (state, key, metrics): jitted, one lax.scan of training steps.
+ChunkFn = Callable[[Any, Any], tuple[Any, Any, dict]]
+
+
+def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: int,
+               num_chunks: int, env_steps_per_chunk: int,
+               evaluate: Callable[[Any, int], dict] | None = None,
+               summarize: Callable[[dict], dict] = runs.host_scalars,
+               max_seconds: float | None = None, desc: str = "train",
+               postfix_key: str | None = None):
+  """Runs chunks ``start_chunk .. num_chunks - 1`` and returns (state, key, chunks_done).
+
+  After each chunk: non-finite metrics stop the run (``TrainingDiverged``, naming the
+  chunk, env step and quantity) before anything is saved, so the last checkpoint is the
+  last good state; otherwise the metrics (and ``evaluate(state, chunk)``'s) go to the CSV
+  and TensorBoard and the state is checkpointed. ``max_seconds`` stops after the chunk
+  that passes it (the checkpoint lets ``--resume`` continue).
+  """
+  logger = runs.MetricsLogger(run)
+  start = time.time()
+  done = start_chunk
+  bar = tqdm(total=num_chunks, initial=start_chunk, desc=desc, unit="chunk",
+             dynamic_ncols=True)
+  try:
+    for chunk in range(start_chunk, num_chunks):
+      new_state, new_key, metrics = chunk_fn(state, key)
+      env_steps = (chunk + 1) * env_steps_per_chunk
+      runs.check_finite(jax.device_get(metrics),
+                        f"chunk {chunk + 1} (env step {env_steps})")
+      state, key = new_state, new_key
+      row = summarize(metrics)
+      if evaluate is not None:
+        row.update(evaluate(state, chunk))
+      row["time/wall_s"] = time.time() - start
+      logger.log(env_steps, row)
+      run.save_checkpoint(chunk + 1, {"state": state, "key": key})
+      done = chunk + 1
+      bar.update(1)
+      if postfix_key and postfix_key in row:
+        bar.set_postfix({postfix_key.split("/")[-1]: f"{row[postfix_key]:.4g}"})
+      if max_seconds is not None and time.time() - start > max_seconds:
+        bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} reached")
+        break
+  finally:
+    bar.close()
+    logger.close()
+  return state, key, done

@@ -1,0 +1,56 @@
+"""Acting: one policy step and an unroll of the batched environment."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from cgail_jax import networks
+from cgail_jax.normalization import RunningStats
+from cgail_jax.ppo.types import Transition
+
+
+def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
+                deterministic: bool = False):
+  """Actions for raw observations float32 [B, obs_size].
+
+  Returns (raw_action, log_prob): float32 [B, act_size] and [B]. With ``deterministic``
+  the raw action is the mean.
+  """
+  mean, log_std = actor_critic.policy.apply(policy_params, obs_stats.normalize(obs))
+  raw = mean if deterministic else networks.sample_action(key, mean, log_std)
+  return raw, networks.gaussian_log_prob(mean, log_std, raw)
+
+
+class EpisodeStats(NamedTuple):
+  """Returns of the episodes that ended during an unroll."""
+
+  return_sum: jnp.ndarray   # float32 [], sum of the finished episodes' returns
+  count: jnp.ndarray        # float32 [], how many finished
+
+
+def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int):
+  """Steps the batched ``env`` ``length`` times with the stochastic policy.
+
+  Returns (env_state, Transition with leaves [length, B, ...], EpisodeStats).
+  """
+
+  def step(carry, step_key):
+    state = carry
+    raw, log_prob = policy_step(actor_critic, policy_params, obs_stats, state.obs, step_key)
+    action = networks.env_action(raw)
+    next_state = env.step(state, action)
+    truncation = next_state.info["truncation"]
+    done = next_state.done
+    transition = Transition(
+        obs=state.obs, raw_action=raw, action=action, log_prob=log_prob,
+        reward=next_state.reward, next_obs=next_state.info["final_obs"],
+        termination=done * (1.0 - truncation), truncation=truncation)
+    episode_return = next_state.info["episode_metrics"]["sum_reward"]
+    stats = EpisodeStats(jnp.sum(done * episode_return), jnp.sum(done))
+    return next_state, (transition, stats)
+
+  env_state, (traj, stats) = jax.lax.scan(step, env_state, jax.random.split(key, length))
+  return env_state, traj, jax.tree.map(jnp.sum, stats)

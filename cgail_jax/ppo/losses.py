@@ -1,0 +1,69 @@
+"""Generalised advantage estimation and the clipped-surrogate PPO loss."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from cgail_jax import networks
+
+
+def gae(rewards, values, next_values, termination, done, discount, gae_lambda):
+  """Advantages and value targets along the leading (time) axis.
+
+  Args:
+    rewards: float32 [T, ...], already scaled.
+    values: V(s_t), float32 [T, ...].
+    next_values: V(s'_t) of the true next state (before any reset), float32 [T, ...].
+    termination: 1 where s'_t is terminal (no bootstrap), float32 [T, ...].
+    done: 1 where the episode ended at t by termination or truncation: the trace of
+      advantages does not cross it, float32 [T, ...].
+    discount, gae_lambda: traced scalars.
+
+  Returns:
+    (advantages, targets), each float32 [T, ...]; targets = advantages + values.
+  """
+  deltas = rewards + discount * (1.0 - termination) * next_values - values
+
+  def backward(carry, x):
+    delta, d = x
+    adv = delta + discount * gae_lambda * (1.0 - d) * carry
+    return adv, adv
+
+  _, adv = jax.lax.scan(backward, jnp.zeros_like(deltas[0]), (deltas, done),
+                        reverse=True)
+  return adv, adv + values
+
+
+def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, targets,
+             hparams):
+  """The PPO objective on one minibatch, to be minimised.
+
+  Args:
+    params: {"policy", "value"} parameters.
+    actor_critic: ``networks.ActorCritic``.
+    obs: normalised observations float32 [N, obs_size].
+    raw_action, old_log_prob: from the acting policy, [N, act_size] and [N].
+    advantages, targets: float32 [N].
+    hparams: ``PPOHParams`` (clip_eps, value_cost, entropy_cost used here).
+
+  Returns:
+    (loss, metrics) with metrics keyed ``ppo/...``.
+  """
+  mean, log_std = actor_critic.policy.apply(params["policy"], obs)
+  log_prob = networks.gaussian_log_prob(mean, log_std, raw_action)
+  ratio = jnp.exp(log_prob - old_log_prob)
+  clipped = jnp.clip(ratio, 1.0 - hparams.clip_eps, 1.0 + hparams.clip_eps)
+  policy_loss = -jnp.mean(jnp.minimum(ratio * advantages, clipped * advantages))
+  values = actor_critic.value.apply(params["value"], obs)
+  value_loss = 0.5 * jnp.mean((values - targets) ** 2)
+  entropy = jnp.mean(networks.gaussian_entropy(log_std))
+  loss = policy_loss + hparams.value_cost * value_loss - hparams.entropy_cost * entropy
+  metrics = {
+      "ppo/policy_loss": policy_loss,
+      "ppo/value_loss": value_loss,
+      "ppo/entropy": entropy,
+      "ppo/approx_kl": jnp.mean((ratio - 1.0) - jnp.log(ratio)),
+      "ppo/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > hparams.clip_eps),
+  }
+  return loss, metrics

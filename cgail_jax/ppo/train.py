@@ -1,0 +1,171 @@
+"""PPO as pure functions: one iteration is one jitted step, training a scan of steps.
+
+``PPO`` bundles the static parts (config, environment, networks, optimiser); its methods
+are pure and jittable. ``train_step(hparams, state, key)`` collects a rollout, asks
+``reward_fn`` for the rewards to optimise, and runs the clipped-surrogate epochs; the
+adversarial trainers call ``collect`` and ``learn`` themselves with a learned reward.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from cgail_jax import networks
+from cgail_jax.normalization import RunningStats
+from cgail_jax.ppo import acting, losses
+from cgail_jax.ppo.types import PPOConfig, PPOHParams, TrainState, Transition
+
+RewardFn = Callable[[Transition], jnp.ndarray]
+
+
+def env_reward(traj: Transition) -> jnp.ndarray:
+  """The environment's own reward, float32 [...]: what an expert trains on."""
+  return traj.reward
+
+
+def _flatten_time_batch(x):
+  return x.reshape((-1,) + x.shape[3:])
+
+
+@dataclasses.dataclass(frozen=True)
+class PPO:
+  """Static parts of a PPO learner on a batched (``wrap_for_training``) env."""
+
+  config: PPOConfig
+  env: Any
+  actor_critic: networks.ActorCritic
+
+  @classmethod
+  def create(cls, config: PPOConfig, env, action_size: int) -> "PPO":
+    config.validate()
+    ac = networks.make_actor_critic(action_size, config.policy_hidden,
+                                    config.value_hidden, config.activation)
+    return cls(config, env, ac)
+
+  @property
+  def optimizer(self) -> optax.GradientTransformation:
+    # The learning rate and clip norm are traced (hparams), applied in ``_apply_grads``.
+    return optax.scale_by_adam(eps=1e-5)
+
+  def init(self, key, observation_size: int) -> TrainState:
+    """A fresh state: network parameters, optimiser, statistics, reset environments."""
+    k_net, k_env = jax.random.split(key)
+    params = self.actor_critic.init(k_net, observation_size)
+    env_state = self.env.reset(jax.random.split(k_env, self.config.num_envs))
+    return TrainState(
+        params=params, opt_state=self.optimizer.init(params),
+        obs_stats=RunningStats.create(observation_size), env_state=env_state,
+        env_steps=jnp.zeros((), jnp.float32), iteration=jnp.zeros((), jnp.int32))
+
+  def collect(self, state: TrainState, key):
+    """Rollout of ``num_unrolls * unroll_length`` steps of every env.
+
+    Returns (state with the new env state and step count, Transition [U, T, B, ...],
+    EpisodeStats).
+    """
+    cfg = self.config
+    length = cfg.num_unrolls * cfg.unroll_length
+    env_state, traj, stats = acting.unroll(
+        self.env, self.actor_critic, state.params["policy"], state.obs_stats,
+        state.env_state, key, length)
+    traj = jax.tree.map(
+        lambda x: x.reshape((cfg.num_unrolls, cfg.unroll_length) + x.shape[1:]), traj)
+    state = state.replace(env_state=env_state,
+                          env_steps=state.env_steps + cfg.steps_per_iteration)
+    return state, traj, stats
+
+  def advantages(self, params, obs_stats, traj: Transition, rewards, hparams):
+    """GAE within each segment; traj leaves [U, T, B, ...], rewards [U, T, B]."""
+    value = lambda o: self.actor_critic.value.apply(params["value"], obs_stats.normalize(o))
+    swap = lambda x: jnp.swapaxes(x, 0, 1)  # scan over T
+    done = jnp.maximum(traj.termination, traj.truncation)
+    adv, targets = losses.gae(
+        swap(rewards * hparams.reward_scale), swap(value(traj.obs)),
+        swap(value(traj.next_obs)), swap(traj.termination), swap(done),
+        hparams.discount, hparams.gae_lambda)
+    return swap(adv), swap(targets)
+
+  def learn(self, hparams: PPOHParams, state: TrainState, traj: Transition, rewards, key):
+    """Observation statistics update, GAE, then epochs x minibatches of PPO updates.
+
+    Returns (state, metrics averaged over all updates).
+    """
+    cfg = self.config
+    obs_stats = (state.obs_stats.update(traj.obs) if cfg.normalize_observations
+                 else state.obs_stats)
+    adv, targets = self.advantages(state.params, obs_stats, traj, rewards, hparams)
+    data = {
+        "obs": obs_stats.normalize(traj.obs), "raw_action": traj.raw_action,
+        "old_log_prob": traj.log_prob, "advantages": adv, "targets": targets,
+    }
+    data = jax.tree.map(_flatten_time_batch, data)
+    num = data["targets"].shape[0]
+
+    def minibatch_update(carry, batch):
+      params, opt_state = carry
+      if cfg.normalize_advantages:
+        a = batch["advantages"]
+        batch = dict(batch, advantages=(a - a.mean()) / (a.std() + 1e-8))
+      grads, metrics = jax.grad(losses.ppo_loss, has_aux=True)(
+          params, self.actor_critic, hparams=hparams, **batch)
+      params, opt_state = self._apply_grads(params, opt_state, grads, hparams)
+      return (params, opt_state), metrics
+
+    def epoch(carry, epoch_key):
+      perm = jax.random.permutation(epoch_key, num)
+      shuffled = jax.tree.map(
+          lambda x: x[perm].reshape((cfg.num_minibatches, -1) + x.shape[1:]), data)
+      return jax.lax.scan(minibatch_update, carry, shuffled)
+
+    (params, opt_state), metrics = jax.lax.scan(
+        epoch, (state.params, state.opt_state), jax.random.split(key, cfg.num_epochs))
+    metrics = jax.tree.map(jnp.mean, metrics)
+    state = state.replace(params=params, opt_state=opt_state, obs_stats=obs_stats,
+                          iteration=state.iteration + 1)
+    return state, metrics
+
+  def _apply_grads(self, params, opt_state, grads, hparams):
+    norm = optax.global_norm(grads)
+    grads = jax.tree.map(lambda g: g * jnp.minimum(1.0, hparams.max_grad_norm / (norm + 1e-6)),
+                         grads)
+    updates, opt_state = self.optimizer.update(grads, opt_state, params)
+    params = jax.tree.map(lambda p, u: p - hparams.learning_rate * u, params, updates)
+    return params, opt_state
+
+  def train_step(self, hparams: PPOHParams, state: TrainState, key,
+                 reward_fn: RewardFn = env_reward):
+    """One PPO iteration on ``reward_fn``'s rewards. Returns (state, metrics)."""
+    k_collect, k_learn = jax.random.split(key)
+    state, traj, stats = self.collect(state, k_collect)
+    state, metrics = self.learn(hparams, state, traj, reward_fn(traj), k_learn)
+    metrics = dict(metrics, **episode_metrics(stats, traj))
+    return state, metrics
+
+
+def episode_metrics(stats: acting.EpisodeStats, traj: Transition) -> dict:
+  """Training-episode diagnostics from an unroll; ``env/episode_return`` is NaN-free."""
+  return {
+      "env/episode_return": stats.return_sum / jnp.maximum(stats.count, 1.0),
+      "env/episodes": stats.count,
+      "env/reward_per_step": jnp.mean(traj.reward),
+  }
+
+
+def scan_steps(step_fn, num_steps: int):
+  """``chunk(hparams, state, key) -> (state, metrics [num_steps])`` as one ``lax.scan``.
+
+  ``step_fn(hparams, state, key) -> (state, metrics)``; the host loop jits the chunk
+  (optionally under ``jax.vmap``) and logs between chunks.
+  """
+
+  def chunk(hparams, state, key):
+    def body(carry, step_key):
+      return step_fn(hparams, carry, step_key)
+    return jax.lax.scan(body, state, jax.random.split(key, num_steps))
+
+  return chunk

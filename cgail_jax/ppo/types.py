@@ -1,0 +1,90 @@
+"""PPO's configuration, hyper-parameters, state and transition records."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple, Sequence
+
+import jax.numpy as jnp
+from flax import struct
+
+from cgail_jax.normalization import RunningStats
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+  """Sizes and switches: static, they fix the compiled program.
+
+  One iteration collects ``num_unrolls`` segments of ``unroll_length`` steps from each of
+  ``num_envs`` environments, i.e. ``num_unrolls * unroll_length * num_envs`` env steps,
+  then runs ``num_epochs`` passes of ``num_minibatches`` clipped-surrogate updates over
+  the ``num_unrolls * num_envs`` segments.
+  """
+
+  num_envs: int = 4096
+  unroll_length: int = 5
+  num_unrolls: int = 16
+  num_minibatches: int = 32
+  num_epochs: int = 4
+  policy_hidden: Sequence[int] = (32, 32, 32, 32)
+  value_hidden: Sequence[int] = (256, 256, 256, 256, 256)
+  activation: str = "swish"
+  normalize_advantages: bool = True
+  normalize_observations: bool = True
+
+  @property
+  def steps_per_iteration(self) -> int:
+    return self.num_unrolls * self.unroll_length * self.num_envs
+
+  def validate(self) -> None:
+    segments = self.num_unrolls * self.num_envs
+    if segments % self.num_minibatches:
+      raise ValueError(
+          f"num_unrolls * num_envs = {segments} is not divisible by "
+          f"num_minibatches = {self.num_minibatches}")
+    for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
+                 "num_epochs"):
+      if getattr(self, name) < 1:
+        raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+
+@struct.dataclass
+class PPOHParams:
+  """Scalars users sweep: traced, so ``jax.vmap`` runs a grid of them in one program."""
+
+  learning_rate: Any = 3e-4
+  entropy_cost: Any = 1e-2
+  clip_eps: Any = 0.3
+  discount: Any = 0.97
+  gae_lambda: Any = 0.95
+  value_cost: Any = 0.5
+  reward_scale: Any = 1.0
+  max_grad_norm: Any = 1.0
+
+  def as_arrays(self) -> "PPOHParams":
+    return PPOHParams(*(jnp.asarray(v, jnp.float32) for v in dataclasses.astuple(self)))
+
+
+class Transition(NamedTuple):
+  """One environment step, batched as [..., B]."""
+
+  obs: jnp.ndarray          # float32 [..., obs_size], raw (unnormalised)
+  raw_action: jnp.ndarray   # float32 [..., act_size], the Gaussian sample
+  action: jnp.ndarray       # float32 [..., act_size], clipped: what the env executed
+  log_prob: jnp.ndarray     # float32 [...], of raw_action under the acting policy
+  reward: jnp.ndarray       # float32 [...], the environment's reward
+  next_obs: jnp.ndarray     # float32 [..., obs_size], before any automatic reset
+  termination: jnp.ndarray  # float32 [...], 1 where the episode ended by failure
+  truncation: jnp.ndarray   # float32 [...], 1 where it ended by the time limit
+
+
+@struct.dataclass
+class TrainState:
+  """Everything a PPO iteration reads and writes, except the random key."""
+
+  params: Any               # {"policy": ..., "value": ...}
+  opt_state: Any
+  obs_stats: RunningStats
+  env_state: Any            # batched brax State
+  env_steps: jnp.ndarray    # float32 [], environment steps taken so far
+  iteration: jnp.ndarray    # int32 []

@@ -1,0 +1,197 @@
+"""Run directories: config, metrics (CSV and TensorBoard), orbax checkpoints, results.
+
+Layout of a run directory::
+
+    config.json          what was asked for (the exact, typed config)
+    metrics.csv          one row per chunk
+    tb/                  TensorBoard scalars, grouped by the metric's prefix
+    checkpoints/chunk_N  the full training state after chunk N (the last two kept)
+    eval.json            the final evaluation
+
+Shared by every trainer (experts, GAIL/C-GAIL/AIRL, BC, DAgger), so they differ only in
+what a chunk computes.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+import jax
+import numpy as np
+
+from cgail_jax import checkpoint
+
+CONFIG = "config.json"
+KEEP_CHECKPOINTS = 2
+
+
+class RunError(ValueError):
+  """A run directory that cannot be created or resumed as asked."""
+
+
+class TrainingDiverged(RuntimeError):
+  """A non-finite metric; the last good checkpoint is kept."""
+
+
+class RunDir:
+  """One run's directory on disk."""
+
+  def __init__(self, path: Path):
+    self.path = Path(path)
+
+  @classmethod
+  def create(cls, path, config: dict, force: bool = False) -> "RunDir":
+    path = Path(path)
+    if path.exists() and any(path.iterdir()):
+      if not force:
+        raise RunError(f"{path}: run directory already exists (pass --force to replace it)")
+      shutil.rmtree(path)
+    path.mkdir(parents=True, exist_ok=True)
+    checkpoint.write_json(path / CONFIG, config)
+    return cls(path)
+
+  @classmethod
+  def open(cls, path) -> "RunDir":
+    """An existing run to resume; a clear error if ``path`` is not one."""
+    path = Path(path)
+    if not path.is_dir():
+      raise RunError(f"{path}: no such run directory")
+    if not (path / CONFIG).is_file():
+      raise RunError(f"{path}: not a run directory (no {CONFIG})")
+    run = cls(path)
+    if run.latest_checkpoint() is None:
+      raise RunError(f"{path}: run has no checkpoint to resume from")
+    return run
+
+  @property
+  def config(self) -> dict:
+    return checkpoint.read_json(self.path / CONFIG)
+
+  def checkpoints(self) -> list[tuple[int, Path]]:
+    root = self.path / "checkpoints"
+    if not root.is_dir():
+      return []
+    found = []
+    for p in root.iterdir():
+      if p.name.startswith("chunk_") and (p / "done").is_file():
+        found.append((int(p.name.split("_")[1]), p))
+    return sorted(found)
+
+  def latest_checkpoint(self) -> tuple[int, Path] | None:
+    found = self.checkpoints()
+    return found[-1] if found else None
+
+  def save_checkpoint(self, chunk: int, tree: Any) -> None:
+    target = self.path / "checkpoints" / f"chunk_{chunk:06d}"
+    checkpoint.save_pytree(target / "state", tree)
+    (target / "done").write_text(str(time.time()))  # marks the checkpoint complete
+    for _, old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
+      shutil.rmtree(old)
+
+  def restore_checkpoint(self, template: Any) -> tuple[int, Any]:
+    latest = self.latest_checkpoint()
+    if latest is None:
+      raise RunError(f"{self.path}: run has no checkpoint to resume from")
+    chunk, path = latest
+    return chunk, checkpoint.restore_pytree(path / "state", template)
+
+  def write_json(self, name: str, obj: Any) -> None:
+    checkpoint.write_json(self.path / name, obj)
+
+
+class MetricsLogger:
+  """Appends scalar rows to ``metrics.csv`` and to TensorBoard (if tensorboardX loads)."""
+
+  def __init__(self, run: RunDir):
+    self._csv_path = run.path / "metrics.csv"
+    self._fields: list[str] | None = None
+    if self._csv_path.is_file():
+      with open(self._csv_path) as f:
+        header = f.readline().strip()
+      self._fields = header.split(",") if header else None
+    try:
+      from tensorboardX import SummaryWriter
+      self._tb = SummaryWriter(str(run.path / "tb"))
+    except ImportError:  # TensorBoard is a convenience, the CSV is the record
+      self._tb = None
+
+  def log(self, step: int, row: dict[str, float]) -> None:
+    row = {"env_steps": step, **row}
+    if self._fields is None:
+      self._fields = list(row)
+      with open(self._csv_path, "w", newline="") as f:
+        csv.writer(f).writerow(self._fields)
+    with open(self._csv_path, "a", newline="") as f:
+      csv.writer(f).writerow([_fmt(row.get(k, "")) for k in self._fields])
+    if self._tb is not None:
+      for k, v in row.items():
+        if k != "env_steps" and isinstance(v, (int, float)) and math.isfinite(v):
+          self._tb.add_scalar(k if "/" in k else f"charts/{k}", v, step)
+      self._tb.flush()
+
+  def close(self) -> None:
+    if self._tb is not None:
+      self._tb.close()
+
+
+def _fmt(v):
+  return f"{v:.6g}" if isinstance(v, float) else v
+
+
+def check_finite(metrics: dict[str, Any], where: str) -> None:
+  """Raises ``TrainingDiverged`` naming the first non-finite quantity in ``metrics``."""
+  for name, value in sorted(metrics.items()):
+    arr = np.asarray(value)
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+      raise TrainingDiverged(f"{where}: {name} is not finite (NaN or inf)")
+
+
+def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[str, float]:
+  """Device metrics (any shape) to host floats, reduced over chunk steps."""
+  return {k: float(reduce(np.asarray(v))) for k, v in jax.device_get(metrics).items()}
+
+
+def per_run_scalars(metrics: dict[str, Any], run_labels: Iterable[str]) -> dict[str, float]:
+  """For vmapped runs (leading axis R): one column per run and metric, mean over steps."""
+  out = {}
+  host = jax.device_get(metrics)
+  for i, label in enumerate(run_labels):
+    for k, v in host.items():
+      out[f"{k}[{label}]"] = float(np.mean(np.asarray(v)[i]))
+  return out
+
+
+def accelerator_note() -> str | None:
+  """A warning line when JAX sees no accelerator, else None."""
+  platforms = {d.platform for d in jax.devices()}
+  if platforms <= {"cpu"}:
+    return ("no GPU/TPU visible to JAX: running on the CPU, which is 100-1000x slower "
+            "than one GPU for MJX tasks")
+  return None
+
+
+def read_metrics(path) -> dict[str, list[float]]:
+  """``metrics.csv`` of a run as columns of floats (blank cells skipped)."""
+  csv_path = Path(path) / "metrics.csv"
+  if not csv_path.is_file():
+    return {}
+  columns: dict[str, list[float]] = {}
+  with open(csv_path, newline="") as f:
+    for row in csv.DictReader(f):
+      for k, v in row.items():
+        if v not in ("", None):
+          columns.setdefault(k, []).append(float(v))
+  return columns
+
+
+def plateaued(values: list[float], tolerance: float) -> bool:
+  """Whether the last two values are within ``tolerance`` (relative) of each other."""
+  if len(values) < 2:
+    return False
+  a, b = values[-2], values[-1]
+  return abs(b - a) <= tolerance * max(abs(a), abs(b), 1e-8)

@@ -1,0 +1,151 @@
+"""Trains a PPO expert for one task and saves its policy and observation normaliser.
+
+  python experiments/train_expert.py --env hopper
+  python experiments/train_expert.py --env hopper --resume runs/experts/hopper-s0-...
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import shutil
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import tyro
+
+from cgail_jax import cli, envs, evaluation, experts, loop, runs
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
+
+
+@dataclasses.dataclass
+class Args:
+  env: str = "hopper"
+  """Task: ant, halfcheetah, hopper, swimmer or walker2d."""
+  seed: int = 0
+  total_steps: int | None = None
+  """Environment steps to train for (default: the task's recipe in cgail_jax/experts.py)."""
+  num_envs: int | None = None
+  """Parallel environments (default: the recipe's)."""
+  chunks: int = 20
+  """Host-loop chunks: evaluation, logging and a checkpoint happen between chunks."""
+  eval_episodes: int = 128
+  """Episodes of the deterministic evaluation after each chunk."""
+  solver: str = "tuned"
+  """MJX solver settings: tuned (this project's) or brax (brax's own)."""
+  learning_rate: float | None = None
+  entropy_cost: float | None = None
+  discount: float | None = None
+  reward_scale: float | None = None
+  out: Path | None = None
+  """Run directory (default runs/experts/<env>-s<seed>-<time>)."""
+  resume: Path | None = None
+  """Continue the run in this directory (its config.json wins over other flags)."""
+  save_expert: Path | None = None
+  """Also write the final expert here, e.g. data/experts/hopper (refused if present, unless --force)."""
+  max_seconds: float | None = None
+  """Stop after the chunk that passes this wall time; --resume continues."""
+  force: bool = False
+  """Replace an existing --out run directory or --save-expert directory."""
+
+
+def build(args: Args):
+  envs.task_spec(args.env)
+  recipe = experts.RECIPES[args.env]
+  config = recipe.config
+  if args.num_envs is not None:
+    config = dataclasses.replace(config, num_envs=args.num_envs)
+  overrides = {k: getattr(args, k) for k in
+               ("learning_rate", "entropy_cost", "discount", "reward_scale")
+               if getattr(args, k) is not None}
+  hparams = dataclasses.replace(recipe.hparams, **overrides)
+  total = args.total_steps or recipe.total_steps
+  iters = max(1, math.ceil(total / config.steps_per_iteration / args.chunks))
+  return config, hparams, iters
+
+
+def main(args: Args) -> None:
+  if args.resume is not None:
+    run = runs.RunDir.open(args.resume)
+    saved = run.config
+    args = dataclasses.replace(Args(**{k: v for k, v in saved["args"].items()}),
+                               resume=args.resume, max_seconds=args.max_seconds,
+                               save_expert=args.save_expert, force=args.force)
+  envs.task_spec(args.env)
+  if args.chunks < 1 or args.eval_episodes < 1:
+    raise ValueError("--chunks and --eval-episodes must be >= 1")
+  if args.save_expert is not None and args.save_expert.exists() and not args.force:
+    raise FileExistsError(f"{args.save_expert}: expert directory exists (pass --force)")
+  config, hparams, iters = build(args)
+  if args.resume is None:
+    out = args.out or Path("runs/experts") / f"{args.env}-s{args.seed}-{cli.timestamp()}"
+    record = {"args": {k: (str(v) if isinstance(v, Path) else v)
+                       for k, v in dataclasses.asdict(args).items()},
+              "ppo_config": dataclasses.asdict(config),
+              "ppo_hparams": dataclasses.asdict(hparams),
+              "iterations_per_chunk": iters, "commit": cli.git_commit(),
+              "device": cli.device_description()}
+    run = runs.RunDir.create(out, record, force=args.force)
+  note = runs.accelerator_note()
+  if note:
+    print(f"note: {note}", file=sys.stderr)
+
+  raw_env = envs.make(args.env, args.solver)
+  ppo = PPO.create(config, envs.wrap_for_training(raw_env), raw_env.action_size)
+  hp = hparams.as_arrays()
+  step = lambda h, s, k: ppo.train_step(h, s, k)
+  chunk = jax.jit(scan_steps(step, iters))
+
+  @jax.jit
+  def chunk_fn(state, key):
+    key, k = jax.random.split(key)
+    state, metrics = chunk(hp, state, k)
+    return state, key, metrics
+
+  @jax.jit
+  def eval_returns(state, key):
+    policy = evaluation.gaussian_policy_fn(ppo.actor_critic, state.params["policy"],
+                                           state.obs_stats)
+    return evaluation.evaluate(raw_env, policy, key, args.eval_episodes)[0]
+
+  def evaluate(state, chunk_index):
+    returns = np.asarray(eval_returns(state, jax.random.PRNGKey(10_000 + chunk_index)))
+    return {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
+
+  key = jax.random.PRNGKey(args.seed)
+  key, k_init = jax.random.split(key)
+  state = jax.jit(ppo.init, static_argnums=1)(k_init, raw_env.observation_size)
+  start = 0
+  if args.resume is not None:
+    start, tree = run.restore_checkpoint({"state": state, "key": key})
+    state, key = tree["state"], tree["key"]
+  state, key, done = loop.train_loop(
+      run, chunk_fn, state, key, start_chunk=start, num_chunks=args.chunks,
+      env_steps_per_chunk=iters * config.steps_per_iteration, evaluate=evaluate,
+      max_seconds=args.max_seconds, desc=f"expert {args.env}",
+      postfix_key="eval/return_mean")
+
+  final = evaluate(state, done)
+  history = runs.read_metrics(run.path)
+  info = {"env_steps": float(state.env_steps), "chunks": done, "solver": args.solver,
+          "solver_settings": envs.solver.resolve(args.env, args.solver).as_dict(),
+          "eval_return_mean": final["eval/return_mean"],
+          "eval_return_std": final["eval/return_std"], "eval_episodes": args.eval_episodes,
+          "plateau": runs.plateaued(history.get("eval/return_mean", []), 0.05),
+          "commit": cli.git_commit(), "device": cli.device_description(),
+          "command": " ".join(sys.argv)}
+  experts.save(run.path / "expert", args.env, config, state.params["policy"],
+               state.obs_stats, info)
+  run.write_json("eval.json", info)
+  if args.save_expert is not None:
+    if args.save_expert.exists():
+      shutil.rmtree(args.save_expert)
+    shutil.copytree(run.path / "expert", args.save_expert)
+  print(f"{args.env}: return {info['eval_return_mean']:.1f} +- {info['eval_return_std']:.1f}"
+        f" after {info['env_steps']:.3g} steps; run in {run.path}")
+
+
+if __name__ == "__main__":
+  sys.exit(cli.guarded(lambda: main(tyro.cli(Args))))

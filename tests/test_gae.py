@@ -1,0 +1,54 @@
+"""GAE against a plain Python loop and a hand-worked case."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from cgail_jax.ppo import gae
+
+
+def reference_gae(r, v, v_next, term, done, gamma, lam):
+  T, B = r.shape
+  adv = np.zeros((T, B))
+  for b in range(B):
+    running = 0.0
+    for t in reversed(range(T)):
+      delta = r[t, b] + gamma * (1 - term[t, b]) * v_next[t, b] - v[t, b]
+      running = delta + gamma * lam * (1 - done[t, b]) * running
+      adv[t, b] = running
+  return adv
+
+
+def test_gae_matches_python_loop_with_truncation_and_termination():
+  rng = np.random.default_rng(0)
+  T, B = 12, 5
+  r, v, v_next = (rng.normal(size=(T, B)) for _ in range(3))
+  term = (rng.random((T, B)) < 0.15).astype(np.float32)
+  trunc = ((rng.random((T, B)) < 0.15) & (term == 0)).astype(np.float32)
+  done = np.maximum(term, trunc)
+  adv, targets = gae(*(jnp.asarray(x, jnp.float32) for x in (r, v, v_next, term, done)),
+                     0.97, 0.9)
+  expected = reference_gae(r, v, v_next, term, done, 0.97, 0.9)
+  np.testing.assert_allclose(adv, expected, rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(targets, expected + v, rtol=1e-5, atol=1e-5)
+
+
+def test_gae_hand_worked_truncation_bootstraps_and_termination_does_not():
+  # T = 2, one env. Step 0 ends by truncation: bootstrap from V(s'_0) = 10 but do not carry
+  # step 1's advantage back. Step 1 ends by termination: no bootstrap from V(s'_1) = 100.
+  r = jnp.array([[1.0], [2.0]])
+  v = jnp.array([[0.5], [0.25]])
+  v_next = jnp.array([[10.0], [100.0]])
+  term = jnp.array([[0.0], [1.0]])
+  done = jnp.array([[1.0], [1.0]])
+  adv, _ = gae(r, v, v_next, term, done, 0.9, 0.8)
+  np.testing.assert_allclose(adv[:, 0], [1.0 + 0.9 * 10.0 - 0.5, 2.0 - 0.25], rtol=1e-6)
+
+
+def test_gae_lambda_one_no_done_is_discounted_return_minus_value():
+  r = jnp.array([[1.0], [1.0], [1.0]])
+  v = jnp.zeros((3, 1))
+  v_next = jnp.array([[0.0], [0.0], [5.0]])
+  zeros = jnp.zeros((3, 1))
+  adv, _ = gae(r, v, v_next, zeros, zeros, 0.5, 1.0)
+  # A_0 = 1 + 0.5 + 0.25 + 0.125 * 5
+  np.testing.assert_allclose(adv[0, 0], 1.0 + 0.5 + 0.25 + 0.125 * 5.0, rtol=1e-6)

@@ -1,0 +1,65 @@
+"""PPO learns the point-mass probe task, and vmap over seeds equals solo runs."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cgail_jax import envs, evaluation
+from cgail_jax.envs.probe import PointMass
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
+
+EPISODE = 50
+CONFIG = PPOConfig(num_envs=64, unroll_length=10, num_unrolls=2, num_minibatches=4,
+                   num_epochs=4, policy_hidden=(32, 32), value_hidden=(64, 64))
+
+
+@pytest.fixture(scope="module")
+def setup():
+  raw = PointMass()
+  ppo = PPO.create(CONFIG, envs.wrap_for_training(raw, EPISODE), raw.action_size)
+  init = jax.jit(ppo.init, static_argnums=1)
+  chunk = jax.jit(scan_steps(ppo.train_step, 15))
+
+  @jax.jit
+  def eval_policy(state, key):
+    policy = evaluation.gaussian_policy_fn(ppo.actor_critic, state.params["policy"],
+                                           state.obs_stats)
+    return evaluation.evaluate(raw, policy, key, 256, EPISODE)[0].mean()
+
+  return raw, ppo, init, chunk, eval_policy
+
+
+def test_ppo_learns_point_mass(setup):
+  raw, ppo, init, chunk, eval_policy = setup
+  hp = PPOHParams(learning_rate=1e-3, entropy_cost=1e-3, discount=0.95).as_arrays()
+  state = init(jax.random.PRNGKey(0), raw.observation_size)
+  key = jax.random.PRNGKey(1)
+  for _ in range(2):  # 30 iterations, 38,400 env steps
+    key, k = jax.random.split(key)
+    state, _ = chunk(hp, state, k)
+  trained = float(eval_policy(state, jax.random.PRNGKey(2)))
+  random = float(jax.jit(lambda k: evaluation.evaluate(
+      raw, evaluation.random_policy_fn(2), k, 256, EPISODE)[0].mean())(jax.random.PRNGKey(2)))
+  expert = float(jax.jit(lambda k: evaluation.evaluate(
+      raw, lambda o, _: raw.expert_action(o), k, 256, EPISODE)[0].mean())(jax.random.PRNGKey(2)))
+  # random about 20, optimal about 49: PPO must get within 2 of optimal.
+  assert random < 30.0
+  assert trained > expert - 2.0, (trained, expert, random)
+
+
+def test_vmap_over_seeds_equals_solo_runs(setup):
+  raw, ppo, init, chunk, _ = setup
+  seeds = jnp.arange(3)
+  lrs = jnp.array([1e-3, 3e-4, 3e-3])
+  hp = jax.vmap(lambda lr: PPOHParams(learning_rate=lr).as_arrays())(lrs)
+  init_keys = jax.vmap(jax.random.PRNGKey)(seeds)
+  run_keys = jax.vmap(lambda s: jax.random.PRNGKey(100 + s))(seeds)
+  states = jax.vmap(init, in_axes=(0, None))(init_keys, raw.observation_size)
+  batched, _ = jax.jit(jax.vmap(chunk))(hp, states, run_keys)
+  for i in (0, 2):
+    solo_state = init(init_keys[i], raw.observation_size)
+    solo_hp = PPOHParams(learning_rate=lrs[i]).as_arrays()
+    solo, _ = chunk(solo_hp, solo_state, run_keys[i])
+    jax.tree.map(lambda b, s: np.testing.assert_allclose(b[i], s, rtol=1e-3, atol=1e-4),
+                 batched.params, solo.params)
