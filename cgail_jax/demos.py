@@ -14,7 +14,8 @@ On disk a task's demos are two files in ``<data_dir>/demos/``:
   and ``sha256`` (see ``checksum``).
 
 The data directory is ``<repo>/data`` unless ``$CGAIL_DATA_DIR`` or a ``data_dir``
-argument says otherwise. Every problem a user can cause raises ``DemoError`` with one line naming the file.
+argument says otherwise. Every problem a user can cause raises ``DemoError`` with one line
+naming the file and what is wrong.
 """
 
 from __future__ import annotations

@@ -50,11 +50,14 @@ BRAX = {
     "walker2d": SolverSettings("newton", 4, 50),
 }
 
-# Chosen by benchmarks/solver_settings.py on the GPU machine (see the module docstring).
+# Chosen by benchmarks/solver_settings.py on one H100 (2026-12-13, 4096 envs; table in
+# benchmarks/results/solver_settings-2026-12-13-NVIDIA_H100_80GB_HBM3.md). HalfCheetah's
+# only faster candidate, iterations 4 / ls 8 (3.0x), drifted 0.0102 > 0.01, so it keeps
+# brax's settings; Walker2d's best passing one is 2.9x; Hopper's 5.7x.
 TUNED = {
     "ant": BRAX["ant"],
-    "halfcheetah": SolverSettings("newton", 4, 8),
-    "hopper": SolverSettings("newton", 4, 8),
+    "halfcheetah": BRAX["halfcheetah"],
+    "hopper": SolverSettings("newton", 2, 4),
     "swimmer": BRAX["swimmer"],
     "walker2d": SolverSettings("newton", 4, 8),
 }

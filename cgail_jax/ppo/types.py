@@ -59,7 +59,7 @@ class PPOHParams:
   gae_lambda: Any = 0.95
   value_cost: Any = 0.5
   reward_scale: Any = 1.0
-  max_grad_norm: Any = 1.0
+  max_grad_norm: Any = float("inf")  # off by default, as in brax's PPO
 
   def as_arrays(self) -> "PPOHParams":
     return PPOHParams(*(jnp.asarray(v, jnp.float32) for v in dataclasses.astuple(self)))

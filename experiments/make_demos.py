@@ -1,0 +1,86 @@
+"""Rolls out a task's shipped expert and saves demonstrations with their sidecar.
+
+  python experiments/make_demos.py --env hopper            # data/demos/hopper.npz + .json
+  python experiments/make_demos.py --env hopper --episodes 64 --force
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import jax
+import numpy as np
+import tyro
+
+from cgail_jax import cli, demos, envs, evaluation, experts
+from cgail_jax.envs import solver as solver_lib
+
+
+@dataclasses.dataclass
+class Args:
+  env: str = "hopper"
+  """Task whose expert (data/experts/<env>/ unless --expert-dir) is rolled out."""
+  episodes: int = 32
+  """Expert episodes of up to 1000 steps."""
+  random_episodes: int = 64
+  """Episodes of the uniform random policy: the 0 of the normalised score (>= 50)."""
+  stochastic: bool = False
+  """Sample the expert's Gaussian instead of taking its mean action."""
+  expert_dir: Path | None = None
+  out: Path | None = None
+  """Demo file (default data/demos/<env>.npz); its sidecar is the same name with .json."""
+  seed: int = 0
+  force: bool = False
+  """Replace existing demo files."""
+
+
+def episodes_from_rollout(out: dict) -> demos.Trajectories:
+  """Crops each parallel episode at its length (termination or time limit)."""
+  host = jax.device_get(out)
+  obs, acts, rews, terminal = [], [], [], []
+  for i, length in enumerate(host["length"]):
+    obs.append(host["obs"][i, :length + 1])
+    acts.append(host["action"][i, :length])
+    rews.append(host["reward"][i, :length])
+    terminal.append(bool(host["terminated"][i]))
+  return demos.Trajectories.from_episodes(obs, acts, rews, terminal)
+
+
+def main(args: Args) -> None:
+  envs.task_spec(args.env)
+  if args.episodes < 1:
+    raise ValueError("--episodes must be >= 1")
+  if args.random_episodes < demos.MIN_RANDOM_EPISODES:
+    raise ValueError(f"--random-episodes must be >= {demos.MIN_RANDOM_EPISODES}")
+  out = args.out or demos.demo_path(args.env)
+  for path in (Path(out), demos.sidecar_path(out)):
+    if path.exists() and not args.force:
+      raise FileExistsError(f"{path}: exists (pass --force to replace it)")
+  expert = experts.load(args.env, args.expert_dir)
+  settings = solver_lib.SolverSettings(**expert.info["solver_settings"])
+  env = envs.make(args.env, settings)
+  key_expert, key_random = jax.random.split(jax.random.PRNGKey(args.seed))
+  rollout = jax.jit(lambda k: evaluation.rollout_episodes(
+      env, expert.policy_fn(deterministic=not args.stochastic), k, args.episodes))
+  trajectories = episodes_from_rollout(rollout(key_expert))
+  random_returns = jax.jit(lambda k: evaluation.evaluate(
+      env, evaluation.random_policy_fn(env.action_size), k, args.random_episodes)[0])(
+          key_random)
+  meta = {
+      "task": args.env, "solver": settings.as_dict(),
+      "random_returns": np.asarray(random_returns).tolist(),
+      "expert_policy": "stochastic" if args.stochastic else "deterministic (mean action)",
+      "expert_info": {k: expert.info.get(k) for k in
+                      ("env_steps", "eval_return_mean", "eval_return_std", "device", "commit")},
+      "git_commit": cli.git_commit(), "command": "python " + " ".join(sys.argv),
+  }
+  sidecar = demos.save(out, trajectories, meta, overwrite=args.force)
+  print(f"{args.env}: {sidecar['num_trajectories']} episodes, expert return "
+        f"{sidecar['expert_return_mean']:.1f} +- {sidecar['expert_return_std']:.1f}, random "
+        f"{sidecar['random_return_mean']:.1f} +- {sidecar['random_return_std']:.1f} -> {out}")
+
+
+if __name__ == "__main__":
+  sys.exit(cli.guarded(lambda: main(tyro.cli(Args))))

@@ -1,0 +1,129 @@
+"""The five MJX tasks: sizes, finite steps under jit, swimmer physics and reward, errors.
+
+Compiling an MJX task costs ~20 s on a CPU, so each task compiles once (reset and three
+steps in one jitted function) with two environments.
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from cgail_jax import envs
+from cgail_jax.envs.swimmer import MJXSwimmer
+
+BATCH = 2
+
+
+@pytest.fixture(scope="module")
+def stepped():
+  """Per task: (obs after reset, obs/reward/done/truncation after 3 steps)."""
+  results = {}
+  for name in envs.TASKS:
+    env = envs.wrap_for_training(envs.make(name))
+
+    @jax.jit
+    def run(key, env=env):
+      state = env.reset(jax.random.split(key, BATCH))
+      first = state.obs
+      actions = jax.random.uniform(key, (3, BATCH, env.action_size), minval=-1, maxval=1)
+      for a in actions:
+        state = env.step(state, a)
+      return first, state.obs, state.reward, state.done, state.info["truncation"]
+
+    results[name] = jax.device_get(run(jax.random.PRNGKey(0)))
+  return results
+
+
+@pytest.mark.parametrize("name", sorted(envs.TASKS))
+def test_task_resets_and_steps_with_documented_sizes(stepped, name):
+  first, obs, reward, done, truncation = stepped[name]
+  spec = envs.TASKS[name]
+  assert first.shape == (BATCH, spec.observation_size)
+  assert obs.shape == (BATCH, spec.observation_size)
+  assert reward.shape == done.shape == truncation.shape == (BATCH,)
+  for x in (first, obs, reward):
+    assert np.all(np.isfinite(x))
+  assert not np.any(truncation)  # 3 steps is far from the 1000-step limit
+
+
+def test_unknown_task_is_one_line_listing_valid_names():
+  with pytest.raises(envs.UnknownTaskError) as e:
+    envs.make("humanoidx")
+  message = str(e.value)
+  assert "\n" not in message and "humanoidx" in message
+  for name in envs.TASKS:
+    assert name in message
+
+
+def test_time_limit_truncates_and_keeps_final_observation():
+  from cgail_jax.envs.probe import PointMass
+  env = envs.wrap_for_training(PointMass(init_range=0.0), episode_length=3)
+  state = env.reset(jax.random.split(jax.random.PRNGKey(0), 1))
+  for t in range(3):
+    state = env.step(state, jnp.ones((1, 2)))
+  # After the 3rd step: done by truncation, not termination; final_obs is the pre-reset
+  # point (3 x 0.1 per axis) while obs is already the reset state (the origin).
+  assert float(state.done[0]) == 1.0 and float(state.info["truncation"][0]) == 1.0
+  np.testing.assert_allclose(state.info["final_obs"][0], [0.3, 0.3], atol=1e-6)
+  np.testing.assert_allclose(state.obs[0], [0.0, 0.0], atol=1e-6)
+
+
+def test_termination_is_not_truncation():
+  from cgail_jax.envs.probe import PointMass
+  env = envs.wrap_for_training(PointMass(bound=0.15, init_range=0.0), episode_length=100)
+  state = env.reset(jax.random.split(jax.random.PRNGKey(0), 1))
+  state = env.step(state, jnp.ones((1, 2)))
+  assert float(state.done[0]) == 0.0
+  state = env.step(state, jnp.ones((1, 2)))  # 0.2 > bound
+  assert float(state.done[0]) == 1.0 and float(state.info["truncation"][0]) == 0.0
+
+
+@pytest.fixture(scope="module")
+def swimmer_model():
+  return MJXSwimmer().sys.mj_model
+
+
+def test_swimmer_viscosity_matches_mujoco_c(swimmer_model):
+  """MJX (with the swimmer's viscosity) tracks C MuJoCo; without viscosity it does not."""
+  m = swimmer_model
+  assert m.opt.viscosity > 0
+  d = mujoco.MjData(m)
+  d.qvel[:] = [0.3, -0.2, 0.5, -0.4, 0.2]
+  mx = mjx.put_model(m)
+  dx = mjx.put_data(m, d)
+  ctrl = np.array([0.7, -0.5])
+  d.ctrl[:] = ctrl
+  dx = dx.replace(ctrl=jnp.asarray(ctrl))
+  step = jax.jit(lambda dx: jax.lax.fori_loop(0, 40, lambda _, x: mjx.step(mx, x), dx))
+  dx = step(dx)
+  for _ in range(40):
+    mujoco.mj_step(m, d)
+  np.testing.assert_allclose(np.asarray(dx.qpos), d.qpos, atol=2e-4)
+  # the same 40 steps in vacuum end somewhere measurably different
+  d0 = mujoco.MjData(m)
+  d0.qvel[:] = [0.3, -0.2, 0.5, -0.4, 0.2]
+  d0.ctrl[:] = ctrl
+  viscosity = m.opt.viscosity
+  m.opt.viscosity = 0.0
+  try:
+    for _ in range(40):
+      mujoco.mj_step(m, d0)
+  finally:
+    m.opt.viscosity = viscosity
+  assert np.max(np.abs(d0.qpos - d.qpos)) > 1e-2
+
+
+def test_swimmer_reward_is_forward_velocity_minus_control_cost():
+  env = MJXSwimmer()
+  state = jax.jit(env.reset)(jax.random.PRNGKey(3))
+  action = jnp.array([0.8, -0.6])
+  nstate = jax.jit(env.step)(state, action)
+  x0 = float(state.pipeline_state.q[0])
+  x1 = float(nstate.pipeline_state.q[0])
+  expected = (x1 - x0) / env.dt - 1e-4 * float(jnp.sum(action**2))
+  np.testing.assert_allclose(float(nstate.reward), expected, rtol=1e-4, atol=1e-6)
+  np.testing.assert_allclose(nstate.obs[:3], nstate.pipeline_state.q[2:], atol=1e-6)
+  np.testing.assert_allclose(nstate.obs[3:], nstate.pipeline_state.qd, atol=1e-6)
