@@ -7,7 +7,6 @@ import collections
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 
 from cgail_jax import demos, envs, evaluation, networks
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, Buffer, DAgger, DAggerConfig,
@@ -238,7 +237,8 @@ def test_dagger_beats_bc_under_covariate_shift():
   out = jax.device_get(jax.jit(jax.vmap(_bc_vs_dagger))(keys))
   # Measured over seeds 0-15: expert 47.2-47.4, random about -35; DAgger 45.6-47.3 (at
   # most 1.8 below the expert); BC -20 to 39 (mean 16); DAgger - BC at least 7.6 per seed,
-  # 31 on average. Seeds 0-3: BC 27.8, 39.3, -20.3, -9.4; DAgger 47.0-47.1.
+  # 31 on average (seeds 16-31: gaps >= 11.6, mean 42). This run (seeds 0-3 vmapped
+  # together): BC 27.9, 33.1, -12.7, -16.2; DAgger 47.0-47.1; expert 47.3.
   gap = out["dagger"] - out["bc"]
   assert np.all(out["dagger"] > out["expert"] - 2.5), out
   assert np.all(gap > 3.0), out
