@@ -87,9 +87,10 @@ def swimmer_model():
 
 
 def test_swimmer_viscosity_matches_mujoco_c(swimmer_model):
-  """MJX (with the swimmer's viscosity) tracks C MuJoCo; without viscosity it does not."""
+  """MJX tracks C MuJoCo with the swimmer's fluid (density and viscosity); the same steps
+  without the fluid end measurably elsewhere, so the fluid is really being simulated."""
   m = swimmer_model
-  assert m.opt.viscosity > 0
+  assert m.opt.viscosity > 0 and m.opt.density > 0
   d = mujoco.MjData(m)
   d.qvel[:] = [0.3, -0.2, 0.5, -0.4, 0.2]
   mx = mjx.put_model(m)
@@ -106,13 +107,13 @@ def test_swimmer_viscosity_matches_mujoco_c(swimmer_model):
   d0 = mujoco.MjData(m)
   d0.qvel[:] = [0.3, -0.2, 0.5, -0.4, 0.2]
   d0.ctrl[:] = ctrl
-  viscosity = m.opt.viscosity
-  m.opt.viscosity = 0.0
+  fluid = (m.opt.viscosity, m.opt.density)
+  m.opt.viscosity, m.opt.density = 0.0, 0.0
   try:
     for _ in range(40):
       mujoco.mj_step(m, d0)
   finally:
-    m.opt.viscosity = viscosity
+    m.opt.viscosity, m.opt.density = fluid
   assert np.max(np.abs(d0.qpos - d.qpos)) > 1e-2
 
 

@@ -1,0 +1,144 @@
+"""GAIL, controlled GAIL and AIRL as one training step: one XLA program per iteration.
+
+One ``train_step``: a rollout of the batched MJX envs with the current policy (PPO's
+``collect``); ``disc_updates`` discriminator minibatch steps, each on a fresh expert batch
+drawn on device and a policy minibatch drawn from the rollout; rewards for the whole
+rollout from the updated discriminator; then PPO's ``learn`` on those rewards. The three
+algorithms differ only in the discriminator (``Discriminator.algo``) and in k (traced,
+so a vmapped sweep over k and seeds is one program; k = 0 is plain GAIL/AIRL).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Sequence
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from cgail_jax import demos, networks
+from cgail_jax.discriminator import Batch, Discriminator, controlled_loss
+from cgail_jax.normalization import RunningStats
+from cgail_jax.ppo import PPO, PPOHParams, TrainState, Transition, episode_metrics
+
+
+@dataclasses.dataclass(frozen=True)
+class AdversarialConfig:
+  """Static sizes of the discriminator side."""
+
+  algo: str = "gail"                 # "gail" (GAIL and controlled GAIL) or "airl"
+  disc_hidden: Sequence[int] = (256, 256)
+  disc_updates: int = 8              # minibatch steps per iteration (imitation: 8 on Hopper)
+  disc_batch_size: int = 512         # expert samples per step; as many policy samples
+
+
+@struct.dataclass
+class AdversarialHParams:
+  """Traced scalars: vmap over any of them (k above all) runs one program."""
+
+  ppo: PPOHParams = PPOHParams()
+  k: Any = 0.0                       # the controller's gain (eq. 31); 0 = no controller
+  disc_learning_rate: Any = 3e-4
+
+  def as_arrays(self) -> "AdversarialHParams":
+    return AdversarialHParams(self.ppo.as_arrays(), jnp.asarray(self.k, jnp.float32),
+                              jnp.asarray(self.disc_learning_rate, jnp.float32))
+
+
+@struct.dataclass
+class AdversarialState:
+  ppo: TrainState
+  disc_params: Any
+  disc_opt_state: Any
+
+
+@dataclasses.dataclass(frozen=True)
+class Adversarial:
+  """Static parts of an adversarial imitation learner."""
+
+  ppo: PPO
+  disc: Discriminator
+  config: AdversarialConfig
+  expert_obs_stats: RunningStats     # fixed input normaliser of the discriminator
+
+  @classmethod
+  def create(cls, ppo: PPO, config: AdversarialConfig, expert: demos.ExpertData):
+    stats = RunningStats.create(expert.obs.shape[-1]).update(expert.obs)
+    return cls(ppo, Discriminator(config.algo, tuple(config.disc_hidden)), config, stats)
+
+  @property
+  def disc_optimizer(self):
+    return optax.scale_by_adam()
+
+  def init(self, key, observation_size: int, action_size: int) -> AdversarialState:
+    k_ppo, k_disc = jax.random.split(key)
+    params = self.disc.init(k_disc, observation_size, action_size)
+    return AdversarialState(self.ppo.init(k_ppo, observation_size), params,
+                            self.disc_optimizer.init(params))
+
+  def _log_pi(self, ppo_state: TrainState, obs, action):
+    mean, log_std = self.ppo.actor_critic.policy.apply(
+        ppo_state.params["policy"], ppo_state.obs_stats.normalize(obs))
+    return networks.gaussian_log_prob(mean, log_std, action)
+
+  def _batch(self, ppo_state, obs, action, next_obs, terminal) -> Batch:
+    log_pi = (self._log_pi(ppo_state, obs, action) if self.disc.algo == "airl"
+              else jnp.zeros(obs.shape[:-1]))
+    return Batch(obs, action, next_obs, terminal, log_pi)
+
+  def disc_step(self, hparams, state: AdversarialState, flat: Transition,
+                expert: demos.ExpertData, key):
+    """``disc_updates`` optimiser steps; returns (params, opt_state, mean metrics)."""
+    cfg = self.config
+    n = flat.obs.shape[0]
+    discount = hparams.ppo.discount
+
+    def update(carry, step_key):
+      params, opt_state = carry
+      k_pol, k_exp = jax.random.split(step_key)
+      idx = jax.random.randint(k_pol, (cfg.disc_batch_size,), 0, n)
+      pol = self._batch(state.ppo, flat.obs[idx], flat.action[idx], flat.next_obs[idx],
+                        flat.termination[idx])
+      e = demos.sample(expert, k_exp, cfg.disc_batch_size)
+      exp = self._batch(state.ppo, e.obs, e.action, e.next_obs, e.done)
+
+      def loss_fn(p):
+        return controlled_loss(
+            self.disc.logits(p, self.expert_obs_stats, exp, discount),
+            self.disc.logits(p, self.expert_obs_stats, pol, discount), hparams.k)
+
+      grads, metrics = jax.grad(loss_fn, has_aux=True)(params)
+      updates, opt_state = self.disc_optimizer.update(grads, opt_state, params)
+      params = jax.tree.map(lambda p, u: p - hparams.disc_learning_rate * u, params, updates)
+      return (params, opt_state), metrics
+
+    (params, opt_state), metrics = jax.lax.scan(
+        update, (state.disc_params, state.disc_opt_state),
+        jax.random.split(key, cfg.disc_updates))
+    return params, opt_state, jax.tree.map(jnp.mean, metrics)
+
+  def rewards(self, hparams, state: AdversarialState, traj: Transition):
+    """The learned reward for every rollout step, float32 [U, T, B]."""
+    shape = traj.reward.shape
+    flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(shape):]), traj)
+    batch = self._batch(state.ppo, flat.obs, flat.action, flat.next_obs, flat.termination)
+    r = self.disc.reward(state.disc_params, self.expert_obs_stats, batch,
+                         hparams.ppo.discount)
+    return r.reshape(shape)
+
+  def train_step(self, hparams: AdversarialHParams, state: AdversarialState, key,
+                 expert: demos.ExpertData):
+    """One iteration: rollout, discriminator updates, learned rewards, PPO update."""
+    k_collect, k_disc, k_learn = jax.random.split(key, 3)
+    ppo_state, traj, stats = self.ppo.collect(state.ppo, k_collect)
+    state = state.replace(ppo=ppo_state)
+    flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[3:]), traj)
+    params, opt_state, disc_metrics = self.disc_step(hparams, state, flat, expert, k_disc)
+    state = state.replace(disc_params=params, disc_opt_state=opt_state)
+    rewards = self.rewards(hparams, state, traj)
+    ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn)
+    metrics = {**ppo_metrics, **disc_metrics, **episode_metrics(stats, traj),
+               "disc/reward_mean": jnp.mean(rewards)}
+    return state.replace(ppo=ppo_state), metrics

@@ -1,0 +1,85 @@
+"""The typed configuration of ``experiments/run.py``; each field's docstring is its --help."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Literal
+
+ALGOS = ("gail", "cgail", "airl", "bc", "dagger")
+
+
+@dataclasses.dataclass
+class RunConfig:
+  env: str = "hopper"
+  """Task: ant, halfcheetah, hopper, swimmer or walker2d."""
+  algo: str = "cgail"
+  """gail (k = 0), cgail (controlled GAIL, eq. 31), airl, bc or dagger."""
+  k: str = "1"
+  """Controller gain(s), comma separated, e.g. 0.1,1,10: every value runs in one vmapped
+  program. Used by cgail and airl (controlled AIRL when > 0); gail forces 0."""
+  seeds: int = 1
+  """Seeds per k (seed, seed+1, ...), vmapped in the same program."""
+  seed: int = 0
+  """First seed."""
+  preset: Literal["default", "smoke"] = "default"
+  """smoke: a tiny run (8 envs, a few iterations) that exercises the whole path on a CPU."""
+  total_steps: int | None = None
+  """Environment steps per run (bc: gradient steps; dagger: rounds x envs x rollout)."""
+  num_envs: int | None = None
+  """Parallel environments per run (default: the task's recipe, 4096)."""
+  chunks: int = 20
+  """Host-loop chunks: logging, evaluation and a checkpoint happen between chunks."""
+  eval_episodes: int = 64
+  """Deterministic evaluation episodes per run after each chunk."""
+  learning_rate: float | None = None
+  """PPO learning rate (default: the task's recipe)."""
+  entropy_cost: float | None = None
+  """PPO entropy bonus (default: the task's recipe)."""
+  disc_learning_rate: float = 3e-4
+  disc_updates: int = 8
+  """Discriminator minibatch steps per training iteration, each on a fresh expert batch."""
+  disc_batch_size: int = 512
+  """Expert (and policy) samples per discriminator step."""
+  bc_batch_size: int = 256
+  bc_learning_rate: float = 1e-3
+  dagger_rounds_steps: int = 500
+  """BC steps per DAgger round."""
+  init_from_bc: int = 0
+  """Warm-start the adversarial policy with this many BC steps on the demos (0: off)."""
+  demos: Path | None = None
+  """Demonstration file (default data/demos/<env>.npz)."""
+  out: Path | None = None
+  """Run directory (default runs/<env>-<algo>-<time>)."""
+  resume: Path | None = None
+  """Continue the run in this directory (its config.json wins over the other flags)."""
+  max_seconds: float | None = None
+  """Stop after the chunk that passes this wall time; --resume continues."""
+  force: bool = False
+  """Replace an existing --out directory."""
+
+  def ks(self) -> list[float]:
+    try:
+      values = [float(v) for v in self.k.split(",") if v.strip()]
+    except ValueError:
+      raise ValueError(f"--k {self.k!r}: expected numbers separated by commas") from None
+    if not values:
+      raise ValueError("--k needs at least one value")
+    if any(v < 0 for v in values):
+      raise ValueError(f"--k {self.k}: the controller gain must be >= 0")
+    return values
+
+  def validate(self) -> None:
+    if self.algo not in ALGOS:
+      raise ValueError(f"unknown algorithm {self.algo!r}; valid: {', '.join(ALGOS)}")
+    ks = self.ks()
+    if self.algo == "gail" and any(v != 0 for v in ks):
+      raise ValueError("--algo gail is k = 0; use --algo cgail for k > 0")
+    for name in ("seeds", "chunks", "eval_episodes", "disc_updates", "disc_batch_size",
+                 "bc_batch_size", "dagger_rounds_steps"):
+      if getattr(self, name) < 1:
+        raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
+    if self.total_steps is not None and self.total_steps < 1:
+      raise ValueError("--total-steps must be >= 1")
+    if self.init_from_bc < 0:
+      raise ValueError("--init-from-bc must be >= 0")

@@ -1,0 +1,221 @@
+"""What ``experiments/run.py`` runs: any algorithm, a vmapped grid of (k, seed) runs,
+through the shared host loop, run directory, evaluation and checkpoints.
+
+Each algorithm is reduced to an ``Algorithm``: ``init(key, expert)``, a pure
+``step(hparams, state, key, expert)``, the policy it evaluates, and its traced
+hyper-parameters for a given k. The runner stacks one hyper-parameter set and one key per
+run (k x seeds) and ``jax.vmap``s init, the chunk of steps and the evaluation over them, so
+the whole grid is one XLA program; run (k_i, seed_j) is the same computation as the solo
+run with that k and seed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from cgail_jax import cli, demos, envs, evaluation, experts, loop, runs, scores
+from cgail_jax.adversarial import Adversarial, AdversarialConfig, AdversarialHParams
+from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
+                                 DAggerHParams, warm_start)
+from cgail_jax.config import RunConfig
+from cgail_jax.ppo import PPO, PPOConfig, scan_steps
+
+# A rough CPU rate of MJX training, for the start-up estimate only (this 2-core machine).
+CPU_STEPS_PER_S = 1_000
+SMOKE_PPO = dict(num_envs=8, unroll_length=5, num_unrolls=2, num_minibatches=2, num_epochs=1)
+
+
+@dataclasses.dataclass(frozen=True)
+class Algorithm:
+  init: Callable[[Any, demos.ExpertData], Any]
+  step: Callable[[Any, Any, Any, demos.ExpertData], tuple[Any, dict]]
+  policy_fn: Callable[[Any], evaluation.PolicyFn]
+  hparams: Callable[[float], Any]
+  steps_per_step: int      # env steps (bc: gradient steps) one step takes
+  default_total: int
+
+
+def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
+  recipe = experts.RECIPES[cfg.env]
+  ppo_cfg = recipe.config
+  if cfg.preset == "smoke":
+    ppo_cfg = dataclasses.replace(ppo_cfg, **SMOKE_PPO)
+  if cfg.num_envs is not None:
+    ppo_cfg = dataclasses.replace(ppo_cfg, num_envs=cfg.num_envs)
+  overrides = {k: getattr(cfg, k) for k in ("learning_rate", "entropy_cost")
+               if getattr(cfg, k) is not None}
+  # The learned reward has its own scale: no environment reward scaling.
+  hparams = dataclasses.replace(recipe.hparams, reward_scale=1.0, **overrides)
+  return ppo_cfg, hparams
+
+
+def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
+  ppo_cfg, ppo_hp = ppo_setup(cfg)
+  smoke = cfg.preset == "smoke"
+  obs_size, act_size = raw_env.observation_size, raw_env.action_size
+  bc = BC.create(BCConfig.from_ppo(ppo_cfg, batch_size=cfg.bc_batch_size), act_size)
+  bc_hp = BCHParams(learning_rate=cfg.bc_learning_rate)
+
+  if cfg.algo in ("gail", "cgail", "airl"):
+    ppo = PPO.create(ppo_cfg, envs.wrap_for_training(raw_env), act_size)
+    adv = Adversarial.create(ppo, AdversarialConfig(
+        algo="airl" if cfg.algo == "airl" else "gail",
+        disc_updates=2 if smoke else cfg.disc_updates,
+        disc_batch_size=64 if smoke else cfg.disc_batch_size), expert_data)
+
+    def init(key, expert):
+      k_adv, k_bc, k_fit = jax.random.split(key, 3)
+      state = adv.init(k_adv, obs_size, act_size)
+      if cfg.init_from_bc:
+        bc_state, _ = bc.train_steps(bc_hp.as_arrays(), bc.init(k_bc, expert), k_fit,
+                                     expert, cfg.init_from_bc)
+        state = state.replace(ppo=warm_start(state.ppo, bc_state))
+      return state
+
+    return Algorithm(
+        init=init, step=adv.train_step,
+        policy_fn=lambda s: evaluation.gaussian_policy_fn(
+            ppo.actor_critic, s.ppo.params["policy"], s.ppo.obs_stats),
+        hparams=lambda k: AdversarialHParams(ppo_hp, k, cfg.disc_learning_rate),
+        steps_per_step=ppo_cfg.steps_per_iteration,
+        default_total=2 * ppo_cfg.steps_per_iteration if smoke else 10_000_000)
+
+  if cfg.algo == "bc":
+    return Algorithm(
+        init=bc.init, step=bc.train_step, policy_fn=bc.policy_fn,
+        hparams=lambda k: bc_hp, steps_per_step=1,
+        default_total=20 if smoke else 100_000)
+
+  expert = experts.load(cfg.env)
+  dagger_cfg = DAggerConfig(
+      num_envs=8 if smoke else min(ppo_cfg.num_envs, 256),
+      rollout_length=20 if smoke else 200,
+      bc_steps_per_round=5 if smoke else cfg.dagger_rounds_steps,
+      capacity=expert_data.num_transitions + 20 * (8 * 20 if smoke else 256 * 200),
+      bc=bc.config)
+  dagger = DAgger.create(dagger_cfg, envs.wrap_for_training(raw_env), act_size,
+                         expert.mean_action)
+  return Algorithm(
+      init=dagger.init, step=lambda h, s, k, e: dagger.round_step(h, s, k),
+      policy_fn=dagger.policy_fn, hparams=lambda k: DAggerHParams(bc_hp),
+      steps_per_step=dagger_cfg.rows_per_round,
+      default_total=2 * dagger_cfg.rows_per_round if smoke else 20 * dagger_cfg.rows_per_round)
+
+
+def grid(cfg: RunConfig) -> list[tuple[float, int]]:
+  ks = cfg.ks() if cfg.algo in ("cgail", "airl") else [0.0]
+  return [(k, cfg.seed + j) for k in ks for j in range(cfg.seeds)]
+
+
+def stack(trees):
+  return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
+
+
+def _config_record(cfg: RunConfig) -> dict:
+  return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
+
+
+def _from_record(record: dict) -> RunConfig:
+  fields = {f.name: f for f in dataclasses.fields(RunConfig)}
+  values = {k: (Path(v) if v is not None and k in ("demos", "out", "resume") else v)
+            for k, v in record.items() if k in fields}
+  return RunConfig(**values)
+
+
+def run(cfg: RunConfig) -> Path:
+  """Validates everything, then trains; returns the run directory."""
+  resume = cfg.resume
+  if resume is not None:
+    run_dir = runs.RunDir.open(resume)
+    cfg = dataclasses.replace(_from_record(run_dir.config["args"]), resume=resume,
+                              max_seconds=cfg.max_seconds)
+  cfg.validate()
+  spec = envs.task_spec(cfg.env)
+  expert_data = demos.load(cfg.env, cfg.demos)
+  meta = expert_data.meta
+  expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
+  raw_env = envs.make(cfg.env)
+  alg = build(cfg, raw_env, expert_data)
+  pairs = grid(cfg)
+  labels = [f"k={k:g},seed={s}" for k, s in pairs]
+  total = cfg.total_steps or alg.default_total
+  iters = max(1, math.ceil(total / alg.steps_per_step / cfg.chunks))
+  steps_per_chunk = iters * alg.steps_per_step
+
+  if resume is None:
+    out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{cli.timestamp()}"
+    run_dir = runs.RunDir.create(out, {
+        "args": _config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
+        "observation_size": spec.observation_size, "action_size": spec.action_size,
+        "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
+        "device": cli.device_description()}, force=cfg.force)
+  note = runs.accelerator_note()
+  if note:
+    hours = len(pairs) * steps_per_chunk * cfg.chunks / CPU_STEPS_PER_S / 3600
+    print(f"note: {note}; this run ({len(pairs)} x {steps_per_chunk * cfg.chunks:,} steps) "
+          f"is likely to take about {hours:.2g} h of stepping here, plus 1-3 min of compilation (--preset smoke takes a few minutes)",
+          file=sys.stderr)
+
+  hparams = stack([alg.hparams(k).as_arrays() for k, _ in pairs])
+  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, s in pairs]
+  init_keys, keys = stack([s[0] for s in seeds]), stack([s[1] for s in seeds])
+  state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(init_keys, expert_data)
+  start = 0
+  if resume is not None:
+    start, tree = run_dir.restore_checkpoint({"state": state, "key": keys})
+    state, keys = tree["state"], tree["key"]
+
+  chunk = jax.jit(jax.vmap(
+      lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e), iters)(h, s, k),
+      in_axes=(0, 0, 0, None)))
+
+  def chunk_fn(state, keys):
+    split = jax.vmap(jax.random.split)(keys)
+    state, metrics = chunk(hparams, state, split[:, 1], expert_data)
+    return state, split[:, 0], metrics
+
+  eval_all = jax.jit(jax.vmap(
+      lambda s, k: evaluation.evaluate(raw_env, alg.policy_fn(s), k, cfg.eval_episodes)[0],
+      in_axes=(0, None)))
+
+  def evaluate(state, chunk_index):
+    returns = np.asarray(eval_all(state, jax.random.PRNGKey(10_000 + chunk_index)))
+    means = returns.mean(axis=1)
+    norm = np.asarray(scores.normalized_score(means, meta))
+    row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}
+    for label, m, n in zip(labels, means, norm):
+      row[f"eval/return[{label}]"] = float(m)
+      row[f"eval/normalized_score[{label}]"] = float(n)
+    evaluate.last = (returns, norm)
+    return row
+
+  started = time.time()
+  state, keys, done = loop.train_loop(
+      run_dir, chunk_fn, state, keys, start_chunk=start, num_chunks=cfg.chunks,
+      env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
+      desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score")
+  if not hasattr(evaluate, "last"):
+    evaluate(state, done)
+  returns, norm = evaluate.last
+  results = [{"k": k, "seed": s, "return_mean": float(r.mean()), "return_std": float(r.std()),
+              "normalized_score": float(n)} for (k, s), r, n in zip(pairs, returns, norm)]
+  run_dir.write_json("eval.json", {
+      "task": cfg.env, "algo": cfg.algo, "chunks_done": done, "chunks": cfg.chunks,
+      "steps_per_run": done * steps_per_chunk, "eval_episodes": cfg.eval_episodes,
+      "wall_s_this_session": time.time() - started, "device": cli.device_description(),
+      "commit": cli.git_commit(), "runs": results})
+  for r in results:
+    print(f"{cfg.env} {cfg.algo} k={r['k']:g} seed={r['seed']}: return "
+          f"{r['return_mean']:.1f} +- {r['return_std']:.1f}, normalised "
+          f"{r['normalized_score']:.3f}")
+  print(f"run directory: {run_dir.path}")
+  return run_dir.path

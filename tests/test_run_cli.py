@@ -1,0 +1,86 @@
+"""experiments/run.py's bad inputs: one clear line, exit 2, nothing written or lost."""
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cgail_jax import cli, runner
+from cgail_jax.config import RunConfig
+
+ROOT = Path(__file__).resolve().parent.parent
+HOPPER_DEMOS = ROOT / "data" / "demos" / "hopper.npz"
+
+
+def run_guarded(capsys, **kwargs):
+  code = cli.guarded(lambda: runner.run(RunConfig(**kwargs)))
+  err = capsys.readouterr().err.strip().splitlines()
+  return code, err[-1] if err else ""
+
+
+def snapshot(path: Path):
+  return sorted((p.relative_to(path), p.stat().st_size) for p in path.rglob("*"))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    (dict(env="humanoidx"), "unknown task 'humanoidx'; valid tasks: ant, halfcheetah"),
+    (dict(algo="ppo"), "unknown algorithm 'ppo'; valid: gail, cgail, airl, bc, dagger"),
+    (dict(k="-1"), "the controller gain must be >= 0"),
+    (dict(k="1,x"), "expected numbers separated by commas"),
+    (dict(algo="gail", k="1"), "--algo gail is k = 0"),
+    (dict(seeds=0), "--seeds must be >= 1"),
+])
+def test_bad_values_exit_2_with_one_line(capsys, tmp_path, kwargs, message):
+  out = tmp_path / "run"
+  code, line = run_guarded(capsys, out=out, **kwargs)
+  assert code == 2
+  assert line.startswith("error: ") and message in line
+  assert not out.exists()
+
+
+def test_missing_demo_file(capsys, tmp_path):
+  missing = tmp_path / "nothing.npz"
+  code, line = run_guarded(capsys, demos=missing, out=tmp_path / "run")
+  assert code == 2 and str(missing) in line
+  assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.skipif(not HOPPER_DEMOS.exists(), reason="shipped hopper demos absent")
+def test_demo_file_of_another_task(capsys, tmp_path):
+  code, line = run_guarded(capsys, env="walker2d", demos=HOPPER_DEMOS, out=tmp_path / "run")
+  assert code == 2 and "hopper" in line and "walker2d" in line
+  assert not (tmp_path / "run").exists()
+
+
+def test_resume_directory_that_is_not_a_run(capsys, tmp_path):
+  (tmp_path / "notes.txt").write_text("mine")
+  before = snapshot(tmp_path)
+  code, line = run_guarded(capsys, resume=tmp_path)
+  assert code == 2 and "not a run directory" in line
+  assert snapshot(tmp_path) == before
+
+
+@pytest.mark.skipif(not HOPPER_DEMOS.exists(), reason="shipped hopper demos absent")
+def test_existing_run_directory_is_not_overwritten(capsys, tmp_path):
+  out = tmp_path / "run"
+  out.mkdir()
+  (out / "precious.csv").write_text("1,2,3\n")
+  code, line = run_guarded(capsys, out=out)
+  assert code == 2 and "already exists (pass --force" in line
+  assert (out / "precious.csv").read_text() == "1,2,3\n"
+  assert [p.name for p in out.iterdir()] == ["precious.csv"]
+
+
+def test_command_line_exit_code_and_help(tmp_path):
+  script = str(ROOT / "experiments" / "run.py")
+  bad = subprocess.run([sys.executable, script, "--env", "nope", "--out", str(tmp_path / "r")],
+                       capture_output=True, text=True, cwd=tmp_path)
+  assert bad.returncode == 2
+  assert bad.stderr.strip().splitlines()[-1].startswith("error: unknown task 'nope'")
+  helped = subprocess.run([sys.executable, script, "--help"], capture_output=True, text=True)
+  assert helped.returncode == 0
+  for flag in ("--env", "--algo", "--k", "--seeds", "--preset", "--resume", "--force",
+               "--init-from-bc", "--disc-updates"):
+    assert flag in helped.stdout
