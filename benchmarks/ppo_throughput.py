@@ -67,7 +67,8 @@ def ours(args: Args) -> dict:
       raw_env, evaluation.gaussian_policy_fn(ppo.actor_critic, s.params["policy"],
                                              s.obs_stats), k, args.eval_episodes)[0])
   start = time.perf_counter()
-  state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(0), raw_env.observation_size)
+  state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(0),
+                                                    envs.task_spec(args.task).observation_size)
   key = jax.random.PRNGKey(1)
   train_s, curve, first_chunk_s = 0.0, [], None
   for c in range(args.chunks):

@@ -61,7 +61,8 @@ def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
 def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
   ppo_cfg, ppo_hp = ppo_setup(cfg)
   smoke = cfg.preset == "smoke"
-  obs_size, act_size = raw_env.observation_size, raw_env.action_size
+  # brax computes observation_size by an eager reset (tens of seconds on a CPU): use the spec.
+  obs_size, act_size = envs.TASKS[cfg.env].observation_size, raw_env.action_size
   bc = BC.create(BCConfig.from_ppo(ppo_cfg, batch_size=cfg.bc_batch_size), act_size)
   bc_hp = BCHParams(learning_rate=cfg.bc_learning_rate)
 
@@ -162,7 +163,8 @@ def run(cfg: RunConfig) -> Path:
   if note:
     hours = len(pairs) * steps_per_chunk * cfg.chunks / CPU_STEPS_PER_S / 3600
     print(f"note: {note}; this run ({len(pairs)} x {steps_per_chunk * cfg.chunks:,} steps) "
-          f"is likely to take about {hours:.2g} h of stepping here, plus 1-3 min of compilation (--preset smoke takes a few minutes)",
+          f"is likely to take about {hours:.2g} h of stepping here, plus 1-3 min of "
+          f"compilation (--preset smoke takes a few minutes)",
           file=sys.stderr)
 
   hparams = stack([alg.hparams(k).as_arrays() for k, _ in pairs])

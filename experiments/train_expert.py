@@ -116,7 +116,7 @@ def main(args: Args) -> None:
 
   key = jax.random.PRNGKey(args.seed)
   key, k_init = jax.random.split(key)
-  state = jax.jit(ppo.init, static_argnums=1)(k_init, raw_env.observation_size)
+  state = jax.jit(ppo.init, static_argnums=1)(k_init, envs.task_spec(args.env).observation_size)
   start = 0
   if args.resume is not None:
     start, tree = run.restore_checkpoint({"state": state, "key": key})

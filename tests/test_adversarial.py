@@ -116,3 +116,17 @@ def test_resumed_run_ends_with_the_same_parameters(setup, tmp_path):
                                   start_chunk=start, num_chunks=2, env_steps_per_chunk=1)
   jax.tree.map(lambda a, b: np.testing.assert_array_equal(np.asarray(a), np.asarray(b)),
                (final.ppo.params, final.disc_params), (resumed.ppo.params, resumed.disc_params))
+
+
+def test_nan_stops_the_run_naming_step_and_quantity_and_keeps_last_checkpoint(tmp_path):
+  run = runs.RunDir.create(tmp_path / "run", {"args": {}})
+
+  def chunk_fn(state, key):
+    bad = jnp.where(state >= 1.0, jnp.nan, 0.5)  # the second chunk diverges
+    return state + 1.0, key, {"disc/bce": bad, "ppo/entropy": jnp.ones(3)}
+
+  with pytest.raises(runs.TrainingDiverged, match=r"chunk 2 \(env step 20\): disc/bce"):
+    loop.train_loop(run, chunk_fn, jnp.zeros(()), jax.random.PRNGKey(0), start_chunk=0,
+                    num_chunks=3, env_steps_per_chunk=10)
+  chunk, tree = run.restore_checkpoint({"state": jnp.zeros(()), "key": jax.random.PRNGKey(0)})
+  assert chunk == 1 and float(tree["state"]) == 1.0

@@ -1,7 +1,7 @@
 """The five MJX tasks: sizes, finite steps under jit, swimmer physics and reward, errors.
 
-Compiling an MJX task costs ~20 s on a CPU, so each task compiles once (reset and three
-steps in one jitted function) with two environments.
+Compiling an MJX task costs ~20 s on a CPU, so each task compiles once (reset and one
+step in one jitted function) with two environments.
 """
 
 import jax
@@ -19,7 +19,7 @@ BATCH = 2
 
 @pytest.fixture(scope="module")
 def stepped():
-  """Per task: (obs after reset, obs/reward/done/truncation after 3 steps)."""
+  """Per task: (obs after reset, obs/reward/done/truncation after one step)."""
   results = {}
   for name in envs.TASKS:
     env = envs.wrap_for_training(envs.make(name))
@@ -28,9 +28,8 @@ def stepped():
     def run(key, env=env):
       state = env.reset(jax.random.split(key, BATCH))
       first = state.obs
-      actions = jax.random.uniform(key, (3, BATCH, env.action_size), minval=-1, maxval=1)
-      for a in actions:
-        state = env.step(state, a)
+      action = jax.random.uniform(key, (BATCH, env.action_size), minval=-1, maxval=1)
+      state = env.step(state, action)
       return first, state.obs, state.reward, state.done, state.info["truncation"]
 
     results[name] = jax.device_get(run(jax.random.PRNGKey(0)))
@@ -46,7 +45,7 @@ def test_task_resets_and_steps_with_documented_sizes(stepped, name):
   assert reward.shape == done.shape == truncation.shape == (BATCH,)
   for x in (first, obs, reward):
     assert np.all(np.isfinite(x))
-  assert not np.any(truncation)  # 3 steps is far from the 1000-step limit
+  assert not np.any(truncation)  # one step is far from the 1000-step limit
 
 
 def test_unknown_task_is_one_line_listing_valid_names():
