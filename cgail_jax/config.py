@@ -47,6 +47,9 @@ class RunConfig:
   """BC steps per DAgger round."""
   init_from_bc: int = 0
   """Warm-start the adversarial policy with this many BC steps on the demos (0: off)."""
+  devices: int | None = None
+  """Devices to spread the runs over (default: every device JAX sees). Many runs are split
+  across devices; a single run splits its environments, averaging the gradients."""
   demos: Path | None = None
   """Demonstration file (default data/demos/<env>.npz)."""
   out: Path | None = None

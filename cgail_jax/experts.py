@@ -38,6 +38,10 @@ class ExpertRecipe:
 _LOCOMOTION = PPOConfig(num_envs=4096, unroll_length=20, num_unrolls=4,
                         num_minibatches=32, num_epochs=8)
 RECIPES: dict[str, ExpertRecipe] = {
+    "pointmass": ExpertRecipe(
+        PPOConfig(num_envs=64, unroll_length=10, num_unrolls=2, num_minibatches=4,
+                  num_epochs=4, policy_hidden=(32, 32), value_hidden=(64, 64)),
+        PPOHParams(learning_rate=1e-3, entropy_cost=1e-3, discount=0.95), 200_000),
     "ant": ExpertRecipe(
         PPOConfig(num_envs=4096, unroll_length=5, num_unrolls=16, num_minibatches=32,
                   num_epochs=4),

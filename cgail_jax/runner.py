@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cgail_jax import cli, demos, envs, evaluation, experts, loop, runs, scores
+from cgail_jax import cli, demos, envs, evaluation, experts, loop, runs, scores, sharding
 from cgail_jax.adversarial import Adversarial, AdversarialConfig, AdversarialHParams
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
                                  DAggerHParams, warm_start)
@@ -31,6 +31,9 @@ from cgail_jax.ppo import PPO, PPOConfig, scan_steps
 
 # A rough CPU rate of MJX training, for the start-up estimate only (this 2-core machine).
 CPU_STEPS_PER_S = 1_000
+# Environment steps per adversarial run, as in imitation's benchmark runs (1e7).
+IMITATION_STEPS = {"pointmass": 400_000}
+DEFAULT_IMITATION_STEPS = 10_000_000
 SMOKE_PPO = dict(num_envs=8, unroll_length=5, num_unrolls=2, num_minibatches=2, num_epochs=1)
 
 
@@ -88,7 +91,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
             ppo.actor_critic, s.ppo.params["policy"], s.ppo.obs_stats),
         hparams=lambda k: AdversarialHParams(ppo_hp, k, cfg.disc_learning_rate),
         steps_per_step=ppo_cfg.steps_per_iteration,
-        default_total=2 * ppo_cfg.steps_per_iteration if smoke else 10_000_000)
+        default_total=(2 * ppo_cfg.steps_per_iteration if smoke else
+                       IMITATION_STEPS.get(cfg.env, DEFAULT_IMITATION_STEPS)))
 
   if cfg.algo == "bc":
     return Algorithm(
@@ -158,6 +162,7 @@ def run(cfg: RunConfig) -> Path:
         "args": _config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
+        "devices": sharding.device_count(cfg.devices),
         "device": cli.device_description()}, force=cfg.force)
   note = runs.accelerator_note()
   if note:
@@ -167,14 +172,22 @@ def run(cfg: RunConfig) -> Path:
           f"compilation (--preset smoke takes a few minutes)",
           file=sys.stderr)
 
-  hparams = stack([alg.hparams(k).as_arrays() for k, _ in pairs])
-  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, s in pairs]
-  init_keys, keys = stack([s[0] for s in seeds]), stack([s[1] for s in seeds])
+  # Lay the runs out over the devices (sharding.py): R is padded to a multiple of them.
+  mesh = sharding.make_mesh(sharding.device_count(cfg.devices))
+  padded = sharding.pad(pairs, sharding.padded_runs(len(pairs), mesh.size))
+  per_run = sharding.over_runs(mesh) if len(padded) > 1 else sharding.replicated(mesh)
+  hparams = sharding.put(stack([alg.hparams(k).as_arrays() for k, _ in padded]), per_run)
+  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, s in padded]
+  init_keys = sharding.put(stack([s[0] for s in seeds]), per_run)
+  keys = sharding.put(stack([s[1] for s in seeds]), per_run)
+  expert_data = sharding.put(expert_data, sharding.replicated(mesh))
   state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(init_keys, expert_data)
+  state = sharding.place_state(state, mesh, len(padded))
   start = 0
   if resume is not None:
     start, tree = run_dir.restore_checkpoint({"state": state, "key": keys})
-    state, keys = tree["state"], tree["key"]
+    state = sharding.place_state(tree["state"], mesh, len(padded))
+    keys = sharding.put(tree["key"], per_run)
 
   chunk = jax.jit(jax.vmap(
       lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e), iters)(h, s, k),
@@ -183,7 +196,7 @@ def run(cfg: RunConfig) -> Path:
   def chunk_fn(state, keys):
     split = jax.vmap(jax.random.split)(keys)
     state, metrics = chunk(hparams, state, split[:, 1], expert_data)
-    return state, split[:, 0], metrics
+    return state, split[:, 0], jax.tree.map(lambda x: x[:len(pairs)], metrics)
 
   eval_all = jax.jit(jax.vmap(
       lambda s, k: evaluation.evaluate(raw_env, alg.policy_fn(s), k, cfg.eval_episodes)[0],
@@ -191,6 +204,7 @@ def run(cfg: RunConfig) -> Path:
 
   def evaluate(state, chunk_index):
     returns = np.asarray(eval_all(state, jax.random.PRNGKey(10_000 + chunk_index)))
+    returns = returns[:len(pairs)]  # drop the padding runs
     means = returns.mean(axis=1)
     norm = np.asarray(scores.normalized_score(means, meta))
     row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}

@@ -59,7 +59,8 @@ def main(args: Args) -> None:
     if path.exists() and not args.force:
       raise FileExistsError(f"{path}: exists (pass --force to replace it)")
   expert = experts.load(args.env, args.expert_dir)
-  settings = solver_lib.SolverSettings(**expert.info["solver_settings"])
+  recorded = expert.info.get("solver_settings")
+  settings = solver_lib.SolverSettings(**recorded) if recorded else "tuned"
   env = envs.make(args.env, settings)
   key_expert, key_random = jax.random.split(jax.random.PRNGKey(args.seed))
   rollout = jax.jit(lambda k: evaluation.rollout_episodes(
@@ -69,7 +70,7 @@ def main(args: Args) -> None:
       env, evaluation.random_policy_fn(env.action_size), k, args.random_episodes)[0])(
           key_random)
   meta = {
-      "task": args.env, "solver": settings.as_dict(),
+      "task": args.env, "solver": recorded or {},
       "random_returns": np.asarray(random_returns).tolist(),
       "expert_policy": "stochastic" if args.stochastic else "deterministic (mean action)",
       "expert_info": {k: expert.info.get(k) for k in

@@ -66,6 +66,11 @@ def build(args: Args):
   return config, hparams, iters
 
 
+def _settings_dict(task: str, solver: str):
+  settings = envs.solver.resolve(task, solver)
+  return settings.as_dict() if settings is not None else None
+
+
 def main(args: Args) -> None:
   if args.resume is not None:
     run = runs.RunDir.open(args.resume)
@@ -130,7 +135,7 @@ def main(args: Args) -> None:
   final = evaluate(state, done)
   history = runs.read_metrics(run.path)
   info = {"env_steps": float(state.env_steps), "chunks": done, "solver": args.solver,
-          "solver_settings": envs.solver.resolve(args.env, args.solver).as_dict(),
+          "solver_settings": _settings_dict(args.env, args.solver),
           "eval_return_mean": final["eval/return_mean"],
           "eval_return_std": final["eval/return_std"], "eval_episodes": args.eval_episodes,
           "plateau": runs.plateaued(history.get("eval/return_mean", []), 0.05),

@@ -18,6 +18,7 @@ from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers import training as brax_training
 
 from cgail_jax.envs import solver as solver_lib
+from cgail_jax.envs.probe import PointMass
 from cgail_jax.envs.swimmer import MJXSwimmer
 
 EPISODE_LENGTH = 1000
@@ -30,6 +31,7 @@ class TaskSpec:
   constructor: Callable[..., Env]
   observation_size: int
   action_size: int
+  mjx: bool = True  # False: a pure-JAX probe task, with no solver settings
 
 
 TASKS: dict[str, TaskSpec] = {
@@ -38,7 +40,11 @@ TASKS: dict[str, TaskSpec] = {
     "hopper": TaskSpec(hopper.Hopper, 11, 3),
     "swimmer": TaskSpec(MJXSwimmer, 8, 2),
     "walker2d": TaskSpec(walker2d.Walker2d, 17, 6),
+    # Not a paper task: a probe whose optimal policy is known, so every command runs end
+    # to end on a CPU in seconds (see probe.py).
+    "pointmass": TaskSpec(PointMass, 2, 2, mjx=False),
 }
+PAPER_TASKS = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d")
 
 
 class UnknownTaskError(ValueError):
@@ -62,6 +68,8 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned") -> Env:
       solver settings brax ships), or explicit ``SolverSettings``.
   """
   spec = task_spec(name)
+  if not spec.mjx:
+    return spec.constructor()
   if name == "swimmer":
     env = spec.constructor()
   else:
@@ -104,6 +112,6 @@ def wrap_for_training(env: Env, episode_length: int = EPISODE_LENGTH) -> Env:
 
 
 __all__ = [
-    "EPISODE_LENGTH", "TASKS", "TaskSpec", "UnknownTaskError", "make", "task_spec",
+    "EPISODE_LENGTH", "PAPER_TASKS", "TASKS", "TaskSpec", "UnknownTaskError", "make", "task_spec",
     "wrap_for_training", "FinalObsWrapper",
 ]

@@ -63,8 +63,11 @@ TUNED = {
 }
 
 
-def resolve(task: str, settings: "str | SolverSettings") -> SolverSettings:
-  """Turns ``"tuned"``, ``"brax"`` or explicit settings into ``SolverSettings``."""
+def resolve(task: str, settings: "str | SolverSettings") -> SolverSettings | None:
+  """Turns ``"tuned"``, ``"brax"`` or explicit settings into ``SolverSettings``
+  (None for a task that is not simulated by MJX)."""
+  if task not in BRAX:
+    return None
   if isinstance(settings, SolverSettings):
     return settings
   table = {"tuned": TUNED, "brax": BRAX}.get(settings)
