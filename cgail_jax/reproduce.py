@@ -1,0 +1,311 @@
+"""Table 1 for one task: every method, several seeds, written as the tree ``report`` reads.
+
+Programs (each one ``runner.run``, its k x seeds runs vmapped into one XLA program):
+
+* ``cgail``: algo cgail with k = 0, 0.1, 1, 10. The k = 0 runs are GAIL, so GAIL and
+  controlled GAIL share every hyper-parameter, key and compiled step except k (the paper:
+  "the same settings as in GAIL");
+* ``airl`` (k = 0), ``bc`` and ``dagger``.
+
+Budgets and settings are the runner's defaults unless a flag overrides them. They come from
+HumanCompatibleAI imitation's tuned benchmark configs (``benchmarking/example_*_seals_*_
+best_hp_eval.json``), which the paper says it replicates. For GAIL on Hopper those are
+``total_timesteps`` 1e7, ``demo_batch_size`` 128, ``n_disc_updates_per_round`` 8, a PPO
+rollout (``rl.batch_size``) of 4096 env steps per round, PPO minibatch 512 x 20 epochs,
+lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
+
+* follows: 1e7 env steps per adversarial run (``runner.IMITATION_STEPS``; the pointmass
+  probe 4e5) and 8 discriminator steps per training iteration (``--disc-updates``);
+* differs: the discriminator batch is 512 (``disc_batch_size``; imitation's Hopper 128);
+  PPO is the task's MJX expert recipe (``experts.RECIPES``: Hopper 4096 envs x 20 steps x
+  4 unrolls = 327,680 env steps per iteration, not 4096, so 1e7 steps are ~31 iterations,
+  i.e. ~244 discriminator steps where imitation takes ~19,500; lr 3e-4, 32 minibatches x 8
+  epochs, a 32x4 swish policy); AIRL shares GAIL's discriminator settings where imitation
+  tuned its own (Hopper: batch 2048, 16 updates, rollout 8192); BC is 1e5 gradient steps
+  of batch 256 at lr 1e-3 (imitation: 20 epochs of batch 64 at lr 7.2e-4); DAgger is 20
+  rounds of min(num_envs, 256) envs x 200 steps (1,024,000 env steps, 500 BC steps each,
+  beta halving per round; imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
+  episodes (imitation: 50).
+
+Hence three budget flags, each in its own unit: ``--total-steps`` (env steps of GAIL,
+C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger env
+steps, rounds x envs x 200). One shared flag would hand BC 1e7 gradient steps.
+
+Written (the layout ``cgail_jax/report.py`` reads)::
+
+    <results>/<task>/run.json      task, device, commit, command, wall_s, device_s, configs
+    <results>/<task>/reference.json  random and expert return mean/std (demo sidecar)
+    <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
+                                                       airl bc dagger
+
+The run directories go to ``<runs-dir>/<program>`` (default ``runs/reproduce/<task>``),
+never inside ``<results>/<task>``, where every folder is read as a method.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shlex
+import shutil
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+from cgail_jax import cli, demos, envs, experts, report, runner, scores
+from cgail_jax.config import RunConfig
+
+METHODS = ("cgail", "gail", "airl", "bc", "dagger")
+CGAIL_KS = (0.1, 1.0, 10.0)
+REFERENCE_KEYS = ("random_return_mean", "random_return_std", "expert_return_mean",
+                  "expert_return_std")
+DEVICE_S_NOTE = ("device_s is the summed wall time of the runs' training loops (compiled "
+                 "chunks, evaluations, checkpoints, first-chunk compilation included): wall "
+                 "time on the device, since JAX gives no separate device clock")
+_RUN = RunConfig()  # the runner's defaults
+
+
+@dataclasses.dataclass
+class Args:
+  env: str = "hopper"
+  """Task: ant, halfcheetah, hopper, swimmer, walker2d (or the pointmass probe)."""
+  seeds: int = 5
+  """Seeds per method (0 .. seeds-1), vmapped within each program."""
+  total_steps: int | None = None
+  """Env steps per GAIL, C-GAIL and AIRL run (None: the runner's, 1e7)."""
+  bc_steps: int | None = None
+  """BC gradient steps per run (None: the runner's, 1e5)."""
+  dagger_steps: int | None = None
+  """DAgger env steps per run, rounds x envs x 200 (None: the runner's, 20 rounds)."""
+  num_envs: int | None = None
+  """Parallel environments per run (None: the task's recipe; DAgger uses at most 256)."""
+  chunks: int = _RUN.chunks
+  """Host-loop chunks per run; each ends with an evaluation, a point of curves.csv."""
+  eval_episodes: int = _RUN.eval_episodes
+  """Deterministic evaluation episodes per run after each chunk."""
+  methods: tuple[str, ...] = METHODS
+  """Methods to run: any of cgail (k = 0.1, 1, 10), gail, airl, bc, dagger."""
+  results: Path = Path("results")
+  """Results tree; this writes <results>/<env>/."""
+  runs_dir: Path | None = None
+  """Where the run directories go (None: runs/reproduce/<env>)."""
+  force: bool = False
+  """Replace an existing <results>/<env>/ and run directories."""
+  max_seconds: float | None = None
+  """Per program: stop after the chunk that passes this wall time."""
+
+
+class Method(NamedTuple):
+  name: str             # results directory, e.g. "cgail_k0.1"
+  method: str           # one of report.METHODS
+  k: float              # the k of the program's runs it takes
+  label: str
+
+
+class Program(NamedTuple):
+  name: str             # run directory under runs_dir, e.g. "cgail"
+  config: RunConfig
+  methods: tuple[Method, ...]
+
+
+def runs_dir(args: Args) -> Path:
+  return args.runs_dir if args.runs_dir is not None else Path("runs") / "reproduce" / args.env
+
+
+def plan(args: Args) -> list[Program]:
+  """The programs ``args`` asks for, in run order; raises ValueError on a bad --methods."""
+  unknown = [m for m in args.methods if m not in METHODS]
+  if unknown or not args.methods or len(set(args.methods)) != len(args.methods):
+    raise ValueError(f"--methods {' '.join(args.methods) or '(none)'}: expected distinct "
+                     f"names among {', '.join(METHODS)}")
+  common = dict(env=args.env, seeds=args.seeds, seed=0, num_envs=args.num_envs,
+                chunks=args.chunks, eval_episodes=args.eval_episodes,
+                max_seconds=args.max_seconds, force=args.force)
+  root, chosen, programs = runs_dir(args), set(args.methods), []
+
+  def add(name, algo, k, total, methods):
+    cfg = RunConfig(algo=algo, k=k, total_steps=total, out=root / name, **common)
+    programs.append(Program(name, cfg, tuple(methods)))
+
+  shared = []  # GAIL is the k = 0 runs of the C-GAIL program
+  if "cgail" in chosen:
+    shared += [Method(f"cgail_k{k:g}", "cgail", k, f"C-GAIL k={k:g}") for k in CGAIL_KS]
+  if "gail" in chosen:
+    shared.append(Method("gail", "gail", 0.0, "GAIL"))
+  if shared:
+    ks = sorted(m.k for m in shared)
+    add("cgail", "cgail", ",".join(f"{k:g}" for k in ks), args.total_steps, shared)
+  if "airl" in chosen:
+    add("airl", "airl", "0", args.total_steps, [Method("airl", "airl", 0.0, "AIRL")])
+  if "bc" in chosen:
+    add("bc", "bc", "0", args.bc_steps, [Method("bc", "bc", 0.0, "BC")])
+  if "dagger" in chosen:
+    add("dagger", "dagger", "0", args.dagger_steps, [Method("dagger", "dagger", 0.0, "DAgger")])
+  return programs
+
+
+def reference(task: str) -> dict:
+  """Random and expert return mean and std from the task's demo sidecar."""
+  meta = demos.read_meta(task)
+  scores.reference_returns(meta)  # present, finite and distinct means
+  missing = [k for k in REFERENCE_KEYS if k not in meta]
+  if missing:
+    raise ValueError(f"{task}: demo sidecar lacks {missing}; remake it with "
+                     "experiments/make_demos.py")
+  return {k: float(meta[k]) for k in REFERENCE_KEYS}
+
+
+def check(args: Args, programs: list[Program]) -> None:
+  """Everything a user can get wrong, before any training: raises with one line."""
+  envs.task_spec(args.env)
+  task_dir = args.results / args.env
+  if task_dir.exists() and not args.force:
+    raise FileExistsError(f"{task_dir}: results exist (pass --force to replace them, or "
+                          "another --results)")
+  root = runs_dir(args).resolve()
+  if root == task_dir.resolve() or task_dir.resolve() in root.parents:
+    raise ValueError(f"--runs-dir {runs_dir(args)} is inside {task_dir}, where every folder "
+                     "is read as a method; pick another")
+  for p in programs:
+    p.config.validate()
+    out = p.config.out
+    if out.exists() and any(out.iterdir()) and not args.force:
+      raise FileExistsError(f"{out}: run directory exists (pass --force to replace it, or "
+                            "another --runs-dir)")
+  if any(p.config.algo == "dagger" for p in programs):
+    path = experts.default_dir(args.env) / experts.EXPERT_JSON
+    if not path.is_file():
+      raise FileNotFoundError(f"{path}: DAgger needs the task's expert (train it with "
+                              "experiments/train_expert.py, or drop dagger from --methods)")
+
+
+def _label(k: float, seed: int) -> str:
+  return f"k={k:g},seed={seed}"
+
+
+def method_eval(m: Method, program: Program, run_eval: dict) -> dict:
+  """The results eval.json of method ``m`` from its program's run eval.json."""
+  rows = sorted((r for r in run_eval["runs"] if r["k"] == m.k), key=lambda r: r["seed"])
+  if not rows:
+    raise ValueError(f"{program.config.out}/eval.json: no runs with k={m.k:g}")
+  bc = program.config.algo == "bc"
+  return {
+      "method": m.method, "k": m.k if m.method in ("cgail", "gail", "airl") else None,
+      "label": m.label, "seeds": [r["seed"] for r in rows],
+      "returns": [r["return_mean"] for r in rows],
+      "return_stds": [r["return_std"] for r in rows],
+      "normalized_scores": [r["normalized_score"] for r in rows],
+      "steps_per_run": run_eval["steps_per_run"],
+      "steps_unit": "gradient steps" if bc else "env steps",
+      "eval_episodes": run_eval["eval_episodes"], "wall_s": run_eval["wall_s_this_session"],
+      "program": program.name, "algo": program.config.algo,
+      "run_dir": str(program.config.out)}
+
+
+def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
+  """(seed, env_steps, wall_s, return) rows from the run's metrics.csv; for BC env_steps
+  counts gradient steps, the x axis of its metrics."""
+  with open(run_dir / "metrics.csv", newline="") as f:
+    table = list(csv.DictReader(f))
+  return [(s, int(float(row["env_steps"])), float(row["time/wall_s"]),
+           float(row[f"eval/return[{_label(m.k, s)}]"])) for s in seeds for row in table]
+
+
+def write_method(task_dir: Path, m: Method, program: Program, run_eval: dict) -> dict:
+  data = method_eval(m, program, run_eval)
+  d = task_dir / m.name
+  d.mkdir(parents=True)
+  (d / "eval.json").write_text(json.dumps(data, indent=2) + "\n")
+  with open(d / "curves.csv", "w", newline="") as f:
+    writer = csv.writer(f)
+    writer.writerow(report.CURVE_COLUMNS)
+    writer.writerows(method_curves(m, program.config.out, data["seeds"]))
+  return data
+
+
+def _record(obj) -> dict:
+  return {k: (str(v) if isinstance(v, Path) else list(v) if isinstance(v, tuple) else v)
+          for k, v in dataclasses.asdict(obj).items()}
+
+
+def reproduce(args: Args, command: str | None = None) -> Path:
+  """Checks, runs every program, writes ``<results>/<env>/``; returns that directory."""
+  started = time.time()
+  programs = plan(args)
+  check(args, programs)
+  ref = reference(args.env)
+  run_evals, timing = {}, {}
+  for p in programs:
+    t0 = time.time()
+    run_dir = runner.run(p.config)
+    run_evals[p.name] = json.loads((run_dir / "eval.json").read_text())
+    timing[p.name] = time.time() - t0
+
+  task_dir = args.results / args.env
+  staging = runs_dir(args) / "_results"
+  if staging.exists():
+    shutil.rmtree(staging)
+  staging.mkdir(parents=True)
+  (staging / "reference.json").write_text(json.dumps(
+      {**ref, "source": str(demos.sidecar_path(demos.demo_path(args.env)))}, indent=2) + "\n")
+  written = {m.name: write_method(staging, m, p, run_evals[p.name])
+             for p in programs for m in p.methods}
+  device_s = sum(e["wall_s_this_session"] for e in run_evals.values())
+  run = {
+      "task": args.env, "device": cli.device_description(), "commit": cli.git_commit(),
+      "command": command or as_command(args), "args": _record(args),
+      "wall_s": None, "device_s": device_s, "device_s_note": DEVICE_S_NOTE,
+      "programs": {p.name: {
+          "methods": [m.name for m in p.methods], "config": _record(p.config),
+          "run_dir": str(p.config.out), "run_wall_s": timing[p.name],
+          "train_wall_s": run_evals[p.name]["wall_s_this_session"],
+          "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in programs}}
+  if task_dir.exists():
+    shutil.rmtree(task_dir)  # check() allowed it: --force
+  task_dir.parent.mkdir(parents=True, exist_ok=True)
+  run["wall_s"] = time.time() - started
+  (staging / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+  shutil.move(str(staging), str(task_dir))
+  print(summary(args.env, ref, written, run))
+  return task_dir
+
+
+def as_command(args: Args) -> str:
+  """The experiments/reproduce.py command line of ``args`` (flags that differ from the
+  defaults only)."""
+  parts, default = ["python", "experiments/reproduce.py"], Args()
+  for f in dataclasses.fields(Args):
+    value = getattr(args, f.name)
+    if value == getattr(default, f.name):
+      continue
+    flag = "--" + f.name.replace("_", "-")
+    if isinstance(value, bool):
+      parts.append(flag if value else f"--no-{flag[2:]}")
+    elif isinstance(value, tuple):
+      parts += [flag, *map(str, value)]
+    else:
+      parts += [flag, str(value)]
+  return shlex.join(parts)
+
+
+def summary(task: str, ref: dict, written: dict[str, dict], run: dict) -> str:
+  """A short plain-text table: raw return over seeds, normalised mean, budget, wall time."""
+  span = ref["expert_return_mean"] - ref["random_return_mean"]
+  rows = [("Random", f"{ref['random_return_mean']:.0f} ± {ref['random_return_std']:.0f}",
+           "0.00", "", ""),
+          ("Expert", f"{ref['expert_return_mean']:.0f} ± {ref['expert_return_std']:.0f}",
+           "1.00", "", "")]
+  for data in written.values():
+    r = np.asarray(data["returns"])
+    rows.append((data["label"], f"{r.mean():.0f} ± {r.std():.0f}",
+                 f"{(r.mean() - ref['random_return_mean']) / span:.2f}",
+                 f"{data['steps_per_run']:,} {data['steps_unit'].split()[0]}",
+                 f"{data['wall_s']:.0f}"))
+  header = ("method", "return (seeds)", "normalised", "steps per run", "wall s")
+  widths = [max(len(r[i]) for r in (header, *rows)) for i in range(len(header))]
+  lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in (header, *rows)]
+  return "\n".join([f"{task}: {run['device']}, wall {run['wall_s']:.0f} s, device "
+                    f"{run['device_s']:.0f} s", *lines])

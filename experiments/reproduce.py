@@ -1,0 +1,24 @@
+"""Table 1 for one task: C-GAIL (k = 0.1, 1, 10) and GAIL (k = 0) in one vmapped program,
+AIRL, BC and DAgger, 5 seeds each, written to results/<task>/ for experiments/report.py.
+
+  python experiments/reproduce.py --env hopper
+  python experiments/reproduce.py --env hopper --methods cgail gail --max-seconds 3000
+  python experiments/reproduce.py --env pointmass --seeds 2 --total-steps 20000 --force
+
+cgail_jax/reproduce.py says where the defaults come from and what is written.
+"""
+
+import shlex
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import tyro  # noqa: E402
+
+from cgail_jax import cli, reproduce  # noqa: E402
+
+if __name__ == "__main__":
+  command = shlex.join(["python", *sys.argv])
+  sys.exit(cli.guarded(lambda: reproduce.reproduce(
+      tyro.cli(reproduce.Args, description=__doc__), command)))
