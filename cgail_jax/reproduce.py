@@ -18,8 +18,9 @@ lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
   probe 4e5) and 8 discriminator steps per training iteration (``--disc-updates``);
 * differs: the discriminator batch is 512 (``disc_batch_size``; imitation's Hopper 128);
   PPO is the task's MJX expert recipe (``experts.RECIPES``: Hopper 4096 envs x 20 steps x
-  4 unrolls = 327,680 env steps per iteration, not 4096, so 1e7 steps are ~31 iterations,
-  i.e. ~244 discriminator steps where imitation takes ~19,500; lr 3e-4, 32 minibatches x 8
+  4 unrolls = 327,680 env steps per iteration, not 4096: 1e7 steps are ~31 iterations,
+  which the runner rounds up to whole iterations per chunk, 40 (13.1M steps) at 20 chunks,
+  i.e. 320 discriminator steps where imitation takes ~19,500; lr 3e-4, 32 minibatches x 8
   epochs, a 32x4 swish policy); AIRL shares GAIL's discriminator settings where imitation
   tuned its own (Hopper: batch 2048, 16 updates, rollout 8192); BC is 1e5 gradient steps
   of batch 256 at lr 1e-3 (imitation: 20 epochs of batch 64 at lr 7.2e-4); DAgger is 20
@@ -27,9 +28,10 @@ lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
   beta halving per round; imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
   episodes (imitation: 50).
 
-Hence three budget flags, each in its own unit: ``--total-steps`` (env steps of GAIL,
-C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger env
-steps, rounds x envs x 200). One shared flag would hand BC 1e7 gradient steps.
+The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
+GAIL, C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger
+env steps, rounds x envs x 200); one shared flag would hand BC 1e7 gradient steps and DAgger
+195 rounds. The runner rounds each up to whole iterations per chunk.
 
 Written (the layout ``cgail_jax/report.py`` reads)::
 
@@ -62,9 +64,10 @@ METHODS = ("cgail", "gail", "airl", "bc", "dagger")
 CGAIL_KS = (0.1, 1.0, 10.0)
 REFERENCE_KEYS = ("random_return_mean", "random_return_std", "expert_return_mean",
                   "expert_return_std")
-DEVICE_S_NOTE = ("device_s is the summed wall time of the runs' training loops (compiled "
-                 "chunks, evaluations, checkpoints, first-chunk compilation included): wall "
-                 "time on the device, since JAX gives no separate device clock")
+DEVICE_S_NOTE = ("device_s is the summed wall time of the runs (each runner.run call: demo "
+                 "loading, compilation, training chunks, evaluations, checkpoints), i.e. wall "
+                 "time on the device, since JAX gives no separate device clock; wall_s adds "
+                 "the checks and the writing of this tree")
 _RUN = RunConfig()  # the runner's defaults
 
 
@@ -93,7 +96,7 @@ class Args:
   runs_dir: Path | None = None
   """Where the run directories go (None: runs/reproduce/<env>)."""
   force: bool = False
-  """Replace an existing <results>/<env>/ and run directories."""
+  """Replace an existing <results>/<env>/ (all of it, whatever --methods) and run dirs."""
   max_seconds: float | None = None
   """Per program: stop after the chunk that passes this wall time."""
 
@@ -253,20 +256,20 @@ def reproduce(args: Args, command: str | None = None) -> Path:
       {**ref, "source": str(demos.sidecar_path(demos.demo_path(args.env)))}, indent=2) + "\n")
   written = {m.name: write_method(staging, m, p, run_evals[p.name])
              for p in programs for m in p.methods}
-  device_s = sum(e["wall_s_this_session"] for e in run_evals.values())
+  device_s = sum(timing.values())
   run = {
       "task": args.env, "device": cli.device_description(), "commit": cli.git_commit(),
       "command": command or as_command(args), "args": _record(args),
-      "wall_s": None, "device_s": device_s, "device_s_note": DEVICE_S_NOTE,
+      "wall_s": None, "device_s": round(device_s, 1), "device_s_note": DEVICE_S_NOTE,
       "programs": {p.name: {
           "methods": [m.name for m in p.methods], "config": _record(p.config),
-          "run_dir": str(p.config.out), "run_wall_s": timing[p.name],
+          "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),
           "train_wall_s": run_evals[p.name]["wall_s_this_session"],
           "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in programs}}
   if task_dir.exists():
     shutil.rmtree(task_dir)  # check() allowed it: --force
   task_dir.parent.mkdir(parents=True, exist_ok=True)
-  run["wall_s"] = time.time() - started
+  run["wall_s"] = round(time.time() - started, 1)
   (staging / "run.json").write_text(json.dumps(run, indent=2) + "\n")
   shutil.move(str(staging), str(task_dir))
   print(summary(args.env, ref, written, run))

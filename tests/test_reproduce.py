@@ -1,0 +1,181 @@
+"""experiments/reproduce.py on the pointmass probe at a tiny budget: the results tree has the
+layout report.py reads, its numbers are the run directories' (GAIL is exactly the k = 0 runs
+of the shared C-GAIL program), report.py builds Table 1 and Figure 1 from it, and an
+existing tree is refused before anything runs. CPU, about a minute (compilation-bound)."""
+
+import csv
+import importlib.util
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from cgail_jax import cli, demos, report, reproduce
+
+from conftest import ROOT
+
+TASK = "pointmass"
+SEEDS, NUM_ENVS, CHUNKS = 2, 16, 2
+TOTAL, BC_STEPS, DAGGER_STEPS = 4_000, 1_000, 3_200
+METHOD_DIRS = {"cgail_k0.1", "cgail_k1", "cgail_k10", "gail", "airl", "bc", "dagger"}
+DAGGER_ROLLOUT = 200  # the runner's DAgger steps per env per round
+
+
+def tiny(tmp, **overrides):
+  return reproduce.Args(**{**dict(
+      env=TASK, seeds=SEEDS, total_steps=TOTAL, bc_steps=BC_STEPS, dagger_steps=DAGGER_STEPS,
+      num_envs=NUM_ENVS, chunks=CHUNKS, eval_episodes=4, results=tmp / "results",
+      runs_dir=tmp / "runs"), **overrides})
+
+
+@pytest.fixture(scope="module")
+def tree(tmp_path_factory):
+  tmp = tmp_path_factory.mktemp("reproduce")
+  args = tiny(tmp)
+  task_dir = reproduce.reproduce(args, command="pytest")
+  return args, task_dir
+
+
+def report_script():
+  spec = importlib.util.spec_from_file_location("experiments_report_for_reproduce",
+                                                ROOT / "experiments" / "report.py")
+  module = importlib.util.module_from_spec(spec)
+  sys.modules[spec.name] = module  # dataclasses look their module up here
+  spec.loader.exec_module(module)
+  return module
+
+
+def read_json(path):
+  return json.loads(path.read_text())
+
+
+def read_curves(path):
+  with open(path, newline="") as f:
+    reader = csv.DictReader(f)
+    return reader.fieldnames, list(reader)
+
+
+def test_tree_has_every_method_with_seeds_and_curves(tree):
+  args, task_dir = tree
+  assert {d.name for d in task_dir.iterdir() if d.is_dir()} == METHOD_DIRS
+  assert {p.name for p in task_dir.iterdir() if p.is_file()} == {"run.json", "reference.json"}
+  for name in METHOD_DIRS:
+    ev = read_json(task_dir / name / "eval.json")
+    assert ev["seeds"] == list(range(SEEDS))
+    assert len(ev["returns"]) == len(ev["return_stds"]) == len(ev["normalized_scores"]) == SEEDS
+    assert np.isfinite(ev["returns"]).all()
+    header, rows = read_curves(task_dir / name / "curves.csv")
+    assert tuple(header) == report.CURVE_COLUMNS
+    assert len(rows) == SEEDS * CHUNKS
+    for seed, final in zip(ev["seeds"], ev["returns"]):
+      mine = [r for r in rows if int(r["seed"]) == seed]
+      steps = [int(r["env_steps"]) for r in mine]
+      assert steps == sorted(steps) and steps[-1] == ev["steps_per_run"]
+      # The final evaluation is the last chunk's; metrics.csv keeps 6 significant digits.
+      assert float(mine[-1]["return"]) == pytest.approx(final, rel=1e-5)
+
+
+def test_reference_is_the_demo_sidecar(tree):
+  _, task_dir = tree
+  meta = demos.read_meta(TASK)
+  ref = read_json(task_dir / "reference.json")
+  for key in reproduce.REFERENCE_KEYS:
+    assert ref[key] == meta[key]
+
+
+def test_gail_and_cgail_are_the_shared_programs_runs(tree):
+  args, task_dir = tree
+  run_dir = args.runs_dir / "cgail"
+  config = read_json(run_dir / "config.json")["args"]
+  assert (config["algo"], config["k"], config["seeds"]) == ("cgail", "0,0.1,1,10", SEEDS)
+  runs = read_json(run_dir / "eval.json")["runs"]
+  for name, k in [("gail", 0.0), ("cgail_k0.1", 0.1), ("cgail_k1", 1.0), ("cgail_k10", 10.0)]:
+    ev = read_json(task_dir / name / "eval.json")
+    mine = sorted((r for r in runs if r["k"] == k), key=lambda r: r["seed"])
+    assert ev["returns"] == [r["return_mean"] for r in mine]
+    assert ev["normalized_scores"] == [r["normalized_score"] for r in mine]
+    assert ev["program"] == "cgail"
+  assert read_json(task_dir / "gail" / "eval.json")["method"] == "gail"
+
+
+def test_budgets_stay_in_their_units(tree):
+  _, task_dir = tree
+  steps = {n: read_json(task_dir / n / "eval.json")["steps_per_run"] for n in METHOD_DIRS}
+  per_iteration = 2 * 10 * NUM_ENVS  # pointmass PPO: 2 unrolls x 10 steps x envs
+  for name in ("cgail_k0.1", "gail", "airl"):
+    assert TOTAL <= steps[name] < TOTAL + CHUNKS * per_iteration
+  assert steps["bc"] == BC_STEPS  # gradient steps
+  rounds = steps["dagger"] // (NUM_ENVS * DAGGER_ROLLOUT)
+  assert steps["dagger"] == rounds * NUM_ENVS * DAGGER_ROLLOUT and rounds == CHUNKS
+
+
+def test_run_json_records_the_reproduction(tree):
+  args, task_dir = tree
+  run = read_json(task_dir / "run.json")
+  assert run["task"] == TASK and run["command"] == "pytest"
+  assert "device" in run["device_s_note"] and run["device"] and run["commit"]
+  programs = run["programs"]
+  assert list(programs) == ["cgail", "airl", "bc", "dagger"]
+  assert run["device_s"] == pytest.approx(sum(p["run_wall_s"] for p in programs.values()),
+                                          abs=0.5)
+  assert 0 < run["device_s"] <= run["wall_s"]
+  for name, p in programs.items():
+    assert p["config"] == read_json(args.runs_dir / name / "config.json")["args"]
+  assert programs["bc"]["config"]["total_steps"] == BC_STEPS
+  assert programs["dagger"]["config"]["total_steps"] == DAGGER_STEPS
+
+
+def test_report_builds_table_and_figure(tree, tmp_path):
+  args, _ = tree
+  script = report_script()
+  written = script.main(script.Args(results=args.results, out=tmp_path))
+  table = (tmp_path / report.TABLE_NAME).read_text()
+  for label in ("Random", "Expert", "C-GAIL k=0.1", "C-GAIL k=1", "C-GAIL k=10", "GAIL",
+                "AIRL", "BC", "DAgger"):
+    assert f"| {label} |" in table
+  png = tmp_path / report.FIGURE_NAME
+  assert written == [tmp_path / report.TABLE_NAME, png]
+  assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
+  ks = lambda methods: [p.config.k for p in reproduce.plan(tiny(tmp_path, methods=methods))]
+  assert ks(reproduce.METHODS) == ["0,0.1,1,10", "0", "0", "0"]
+  assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
+
+
+@pytest.mark.parametrize("setup, overrides, message", [
+    (lambda t: (t / "results" / TASK).mkdir(parents=True), {}, "pass --force"),
+    (lambda t: (t / "runs" / "bc").mkdir(parents=True) or (t / "runs" / "bc" / "x").touch(),
+     {}, "run directory exists"),
+    (lambda t: None, dict(runs_dir=None, results=None), "is inside"),
+    (lambda t: None, dict(methods=("gail", "ppo")), "expected distinct names"),
+    (lambda t: None, dict(env="humanoidx"), "unknown task 'humanoidx'"),
+])
+def test_user_errors_stop_before_running(capsys, tmp_path, setup, overrides, message):
+  setup(tmp_path)
+  if "results" in overrides:  # --runs-dir inside <results>/<task>
+    overrides = dict(results=tmp_path / "results", runs_dir=tmp_path / "results" / TASK / "r")
+  before = sorted(tmp_path.rglob("*"))
+  code = cli.guarded(lambda: reproduce.reproduce(tiny(tmp_path, **overrides)))
+  err = capsys.readouterr().err.strip().splitlines()
+  assert code == cli.EXIT_USAGE and len(err) == 1
+  assert err[0].startswith("error: ") and message in err[0]
+  assert sorted(tmp_path.rglob("*")) == before  # nothing ran, nothing was written
+
+
+def test_script_refuses_to_overwrite(tmp_path):
+  (tmp_path / TASK).mkdir()
+  (tmp_path / TASK / "reference.json").write_text("{}")
+  proc = subprocess.run(
+      [sys.executable, str(ROOT / "experiments" / "reproduce.py"), "--env", TASK,
+       "--results", str(tmp_path), "--runs-dir", str(tmp_path / "runs")],
+      capture_output=True, text=True, cwd=tmp_path, timeout=120)
+  assert proc.returncode == cli.EXIT_USAGE
+  assert proc.stderr.strip().splitlines()[-1] == (
+      f"error: {tmp_path / TASK}: results exist (pass --force to replace them, or another "
+      "--results)")
+  assert (tmp_path / TASK / "reference.json").read_text() == "{}"
+  assert not (tmp_path / "runs").exists()

@@ -1,0 +1,43 @@
+"""run.py's whole path on the CPU probe task: resume equals an uninterrupted run, and a
+BC warm start (--init-from-bc) starts GAIL at the expert's level."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import orbax.checkpoint as ocp
+
+from cgail_jax import runner, runs
+from cgail_jax.config import RunConfig
+
+SMALL = dict(env="pointmass", algo="cgail", k="0,1", num_envs=16, eval_episodes=4)
+
+
+def final_leaves(path: Path) -> dict:
+  _, ckpt = runs.RunDir(path).latest_checkpoint()
+  return ocp.StandardCheckpointer().restore((ckpt / "state" / "leaves").absolute())
+
+
+def test_interrupted_and_resumed_run_equals_uninterrupted(tmp_path):
+  cfg = dict(SMALL, chunks=2, total_steps=2 * 2 * 320)
+  straight = runner.run(RunConfig(**cfg, out=tmp_path / "straight"))
+  # max_seconds=0 stops after the first chunk, as an interruption would
+  broken = runner.run(RunConfig(**cfg, out=tmp_path / "broken", max_seconds=0.0))
+  assert json.loads((broken / "eval.json").read_text())["chunks_done"] == 1
+  resumed = runner.run(RunConfig(resume=broken))
+  assert resumed == broken
+  a, b = final_leaves(straight), final_leaves(broken)
+  assert a.keys() == b.keys()
+  for name in a:
+    np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]))
+  ra = json.loads((straight / "eval.json").read_text())["runs"]
+  rb = json.loads((broken / "eval.json").read_text())["runs"]
+  assert [r["return_mean"] for r in ra] == [r["return_mean"] for r in rb]
+
+
+def test_bc_warm_start_starts_near_the_expert(tmp_path):
+  cfg = dict(SMALL, k="1", chunks=1, total_steps=320)
+  warm = runner.run(RunConfig(**cfg, init_from_bc=500, out=tmp_path / "warm"))
+  score = lambda p: json.loads((p / "eval.json").read_text())["runs"][0]["normalized_score"]
+  # one GAIL iteration from a fresh policy scores about 0 (-0.14 when measured); from BC:
+  assert score(warm) > 0.9, score(warm)
