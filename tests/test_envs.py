@@ -25,12 +25,15 @@ def stepped():
     env = envs.wrap_for_training(envs.make(name))
 
     @jax.jit
-    def run(key, env=env):
+    def run(key, env=env, name=name):
       state = env.reset(jax.random.split(key, BATCH))
       first = state.obs
       action = jax.random.uniform(key, (BATCH, env.action_size), minval=-1, maxval=1)
+      q0 = state.pipeline_state.q if name != "pointmass" else state.pipeline_state
       state = env.step(state, action)
-      return first, state.obs, state.reward, state.done, state.info["truncation"]
+      q1 = state.pipeline_state.q if name != "pointmass" else state.pipeline_state
+      return (first, state.obs, state.reward, state.done, state.info["truncation"],
+              q0, q1, action, state.pipeline_state.qd if name == "swimmer" else q1)
 
     results[name] = jax.device_get(run(jax.random.PRNGKey(0)))
   return results
@@ -38,7 +41,7 @@ def stepped():
 
 @pytest.mark.parametrize("name", sorted(envs.TASKS))
 def test_task_resets_and_steps_with_documented_sizes(stepped, name):
-  first, obs, reward, done, truncation = stepped[name]
+  first, obs, reward, done, truncation = stepped[name][:5]
   spec = envs.TASKS[name]
   assert first.shape == (BATCH, spec.observation_size)
   assert obs.shape == (BATCH, spec.observation_size)
@@ -116,14 +119,10 @@ def test_swimmer_viscosity_matches_mujoco_c(swimmer_model):
   assert np.max(np.abs(d0.qpos - d.qpos)) > 1e-2
 
 
-def test_swimmer_reward_is_forward_velocity_minus_control_cost():
-  env = MJXSwimmer()
-  state = jax.jit(env.reset)(jax.random.PRNGKey(3))
-  action = jnp.array([0.8, -0.6])
-  nstate = jax.jit(env.step)(state, action)
-  x0 = float(state.pipeline_state.q[0])
-  x1 = float(nstate.pipeline_state.q[0])
-  expected = (x1 - x0) / env.dt - 1e-4 * float(jnp.sum(action**2))
-  np.testing.assert_allclose(float(nstate.reward), expected, rtol=1e-4, atol=1e-6)
-  np.testing.assert_allclose(nstate.obs[:3], nstate.pipeline_state.q[2:], atol=1e-6)
-  np.testing.assert_allclose(nstate.obs[3:], nstate.pipeline_state.qd, atol=1e-6)
+def test_swimmer_reward_is_forward_velocity_minus_control_cost(stepped):
+  _, obs, reward, _, _, q0, q1, action, qd = stepped["swimmer"]
+  dt = MJXSwimmer().dt
+  expected = (q1[:, 0] - q0[:, 0]) / dt - 1e-4 * np.sum(action**2, axis=-1)
+  np.testing.assert_allclose(reward, expected, rtol=1e-4, atol=1e-6)
+  np.testing.assert_allclose(obs[:, :3], q1[:, 2:], atol=1e-6)  # angles, not the sliders
+  np.testing.assert_allclose(obs[:, 3:], qd, atol=1e-6)

@@ -56,7 +56,8 @@ print("RESULT " + json.dumps(result))
 
 
 def test_sharded_sweep_equals_unsharded_and_spans_four_devices(tmp_path):
-  env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=4",
+  flags = os.environ.get("XLA_FLAGS", "")  # conftest's cheap-compile flags, kept
+  env = dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count=4",
              JAX_PLATFORMS="cpu", PYTHONPATH=str(ROOT))
   proc = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True,
                         text=True, env=env, cwd=tmp_path, timeout=600)
