@@ -19,7 +19,7 @@ import math
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
 import jax
 import numpy as np
@@ -154,16 +154,6 @@ def check_finite(metrics: dict[str, Any], where: str) -> None:
 def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[str, float]:
   """Device metrics (any shape) to host floats, reduced over chunk steps."""
   return {k: float(reduce(np.asarray(v))) for k, v in jax.device_get(metrics).items()}
-
-
-def per_run_scalars(metrics: dict[str, Any], run_labels: Iterable[str]) -> dict[str, float]:
-  """For vmapped runs (leading axis R): one column per run and metric, mean over steps."""
-  out = {}
-  host = jax.device_get(metrics)
-  for i, label in enumerate(run_labels):
-    for k, v in host.items():
-      out[f"{k}[{label}]"] = float(np.mean(np.asarray(v)[i]))
-  return out
 
 
 def accelerator_note() -> str | None:
