@@ -35,6 +35,8 @@ class Args:
   chunks: int = 5
   raw_steps: int = 500
   eval_episodes: int = 128
+  policy_std: tuple[str, ...] = ("vector", "softplus")
+  """Our PPO's std parametrisations to run, each a row (see cgail_jax/networks.py)."""
   skip_brax: bool = False
   save: bool = True
 
@@ -55,9 +57,9 @@ def raw_rollout(task: str, num_envs: int, steps: int) -> tuple[float, float]:
   return num_envs * steps / seconds, compile_s
 
 
-def ours(args: Args) -> dict:
+def ours(args: Args, policy_std: str) -> dict:
   recipe = experts.RECIPES[args.task]
-  config = dataclasses.replace(recipe.config, num_envs=args.num_envs)
+  config = dataclasses.replace(recipe.config, num_envs=args.num_envs, policy_std=policy_std)
   raw_env = envs.make(args.task)
   ppo = PPO.create(config, envs.wrap_for_training(raw_env), raw_env.action_size)
   hp = recipe.hparams.as_arrays()
@@ -82,7 +84,7 @@ def ours(args: Args) -> dict:
       train_s += dt
     returns = np.asarray(eval_fn(state, jax.random.PRNGKey(100 + c)))
     curve.append((float(state.env_steps), float(returns.mean())))
-    print(f"ours: {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
+    print(f"ours ({policy_std}): {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
   steps_after_first = (args.chunks - 1) * iters * config.steps_per_iteration
   return {"steps": float(state.env_steps), "wall_s": time.perf_counter() - start,
           "first_chunk_s": first_chunk_s,
@@ -121,22 +123,30 @@ def brax_ppo(args: Args) -> dict:
 def main(args: Args) -> None:
   raw_sps, raw_compile = raw_rollout(args.task, args.num_envs, args.raw_steps)
   print(f"raw: {raw_sps:,.0f} steps/s (compile {raw_compile:.0f} s)", flush=True)
-  result = {"raw": {"steps_per_s": raw_sps, "compile_s": raw_compile}, "ours": ours(args)}
+  result = {"raw": {"steps_per_s": raw_sps, "compile_s": raw_compile}}
+  for mode in args.policy_std:
+    result[f"ours-{mode}"] = ours(args, mode)
   if not args.skip_brax:
     result["brax"] = brax_ppo(args)
   rows = [["raw rollout (random actions)", f"{raw_sps:,.0f}", "1.00x", "", "", ""]]
-  for name in ("ours", "brax"):
+  names = [f"ours-{mode}" for mode in args.policy_std] + ["brax"]
+  for name in names:
     if name in result:
       r = result[name]
-      rows.append([f"{name} PPO", f"{r['steps_per_s']:,.0f}",
+      label = f"ours PPO, {name[5:]} std" if name.startswith("ours-") else "brax PPO"
+      rows.append([label, f"{r['steps_per_s']:,.0f}",
                    f"{r['steps_per_s'] / raw_sps:.2f}x", f"{r['steps']:.3g}",
                    f"{r['wall_s']:.0f}", f"{r['final_return']:.0f}"])
   table = common.markdown_table(
       ["what", "env steps/s (after first chunk)", "vs raw", "steps", "wall s", "return"],
       rows)
   if "brax" in result:
-    table += (f"\n\nours / brax training steps/s: "
-              f"{result['ours']['steps_per_s'] / result['brax']['steps_per_s']:.2f}x")
+    table += "\n"
+    for mode in args.policy_std:
+      ours_r, brax_r = result[f"ours-{mode}"], result["brax"]
+      table += (f"\nours ({mode} std) / brax: training steps/s "
+                f"{ours_r['steps_per_s'] / brax_r['steps_per_s']:.2f}x, final return "
+                f"{ours_r['final_return']:.0f} vs {brax_r['final_return']:.0f}")
   print(table)
   if args.save:
     path = common.save_results(f"ppo_throughput_{args.task}", f"PPO throughput on MJX {args.task}",

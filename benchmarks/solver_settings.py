@@ -24,8 +24,18 @@ import common  # noqa: E402
 from cgail_jax import envs  # noqa: E402
 from cgail_jax.envs.solver import BRAX, SolverSettings  # noqa: E402
 
-CANDIDATES = [SolverSettings("newton", 4, 8), SolverSettings("newton", 2, 4),
-              SolverSettings("newton", 1, 4)]
+CANDIDATES = ("newton-4-12", "newton-4-10", "newton-4-8", "newton-4-6", "newton-3-12",
+              "newton-3-8", "newton-3-6", "newton-2-4", "newton-1-4")
+
+
+def parse_settings(label: str) -> SolverSettings:
+  """``"newton-4-8"`` -> SolverSettings("newton", 4, 8)."""
+  try:
+    solver, iterations, ls_iterations = label.split("-")
+    return SolverSettings(solver, int(iterations), int(ls_iterations))
+  except ValueError as e:
+    raise SystemExit(f"--candidates: {label!r} is not SOLVER-ITERATIONS-LS_ITERATIONS "
+                     f"(e.g. newton-4-8): {e}")
 DRIFT_STEPS = 50
 DRIFT_LIMIT = 0.01
 
@@ -38,6 +48,8 @@ class Args:
   """Rollout length for candidate settings (the brax baseline runs drift + timing steps)."""
   baseline_steps: int = 300
   """Steps of the (slow) brax-settings rollout: covers the drift window and the timing."""
+  candidates: tuple[str, ...] = CANDIDATES
+  """Settings to try, each SOLVER-ITERATIONS-LS_ITERATIONS (e.g. newton-4-8)."""
   seed: int = 0
   save: bool = True
 
@@ -79,7 +91,7 @@ def main(args: Args) -> None:
   for task in args.tasks:
     base = measure(task, BRAX[task], args, max(args.baseline_steps, DRIFT_STEPS))
     results = [base]
-    for cand in CANDIDATES:
+    for cand in map(parse_settings, args.candidates):
       if cand == BRAX[task]:
         continue
       r = measure(task, cand, args, args.steps)

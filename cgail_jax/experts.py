@@ -99,7 +99,7 @@ def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: Runn
   checkpoint.save_pytree(directory / "policy",
                          {"policy": policy_params, "obs_stats": obs_stats})
   meta = dict(info, task=task, policy_hidden=list(config.policy_hidden),
-              activation=config.activation,
+              activation=config.activation, policy_std=config.policy_std,
               observation_size=int(obs_stats.mean.shape[0]))
   checkpoint.write_json(directory / EXPERT_JSON, meta)
 
@@ -113,7 +113,8 @@ def load(task: str, directory=None) -> Expert:
     raise checkpoint.CheckpointError(
         f"{directory / EXPERT_JSON}: expert is for task {meta.get('task')!r}, not {task!r}")
   ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
-                                  activation=meta["activation"])
+                                  activation=meta["activation"],
+                                  std_mode=meta.get("policy_std", "vector"))
   template = {
       "policy": ac.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, spec.observation_size))),
       "obs_stats": RunningStats.create(spec.observation_size),

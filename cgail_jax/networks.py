@@ -1,7 +1,9 @@
 """Policy and value networks shared by PPO, BC, DAgger and the adversarial trainers.
 
-The policy is a diagonal Gaussian whose mean is an MLP of the normalised observation and
-whose log standard deviation is a state-independent learned vector (as in imitation/SB3).
+The policy is a diagonal Gaussian whose mean is an MLP of the normalised observation. Its
+standard deviation is either a state-independent learned vector (``std_mode="vector"``, as
+in imitation/SB3) or a second head of the same MLP, ``softplus(x) + min_std``
+(``std_mode="softplus"``, brax's PPO parametrisation, without brax's tanh squashing).
 Sampled actions are clipped to the action box [-1, 1] before they reach the environment;
 the log-probability is that of the unclipped sample, so PPO's ratio is exact, and BC fits
 the same density to the (clipped) expert actions.
@@ -39,6 +41,9 @@ class MLP(nn.Module):
             self.out_scale, "fan_in", "uniform"))(x)
 
 
+STD_MODES = ("vector", "softplus")
+
+
 class GaussianPolicy(nn.Module):
   """Returns (mean, log_std), each float32 [..., action_size]."""
 
@@ -46,9 +51,18 @@ class GaussianPolicy(nn.Module):
   hidden_sizes: Sequence[int] = (256, 256)
   activation: str = "swish"
   init_log_std: float = -0.5
+  std_mode: str = "vector"
+  min_std: float = 1e-3
 
   @nn.compact
   def __call__(self, obs):
+    if self.std_mode == "softplus":
+      out = MLP(self.hidden_sizes, 2 * self.action_size, self.activation,
+                out_scale=0.01)(obs)
+      mean, pre_std = jnp.split(out, 2, axis=-1)
+      return mean, jnp.log(jax.nn.softplus(pre_std) + self.min_std)
+    if self.std_mode != "vector":
+      raise ValueError(f"std_mode must be one of {STD_MODES}, got {self.std_mode!r}")
     mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01)(obs)
     log_std = self.param(
         "log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
@@ -106,8 +120,9 @@ class ActorCritic:
 def make_actor_critic(action_size: int,
                       policy_hidden: Sequence[int] = (256, 256),
                       value_hidden: Sequence[int] = (256, 256),
-                      activation: str = "swish") -> ActorCritic:
+                      activation: str = "swish", std_mode: str = "vector") -> ActorCritic:
   return ActorCritic(
-      policy=GaussianPolicy(action_size, tuple(policy_hidden), activation),
+      policy=GaussianPolicy(action_size, tuple(policy_hidden), activation,
+                            std_mode=std_mode),
       value=ValueNetwork(tuple(value_hidden), activation),
   )

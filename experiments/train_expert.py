@@ -39,6 +39,9 @@ class Args:
   entropy_cost: float | None = None
   discount: float | None = None
   reward_scale: float | None = None
+  policy_std: str | None = None
+  """Policy std parametrisation: vector (state-independent) or softplus (a head of the
+  policy MLP, as brax's PPO); default: the recipe's."""
   out: Path | None = None
   """Run directory (default runs/experts/<env>-s<seed>-<time>)."""
   resume: Path | None = None
@@ -57,6 +60,9 @@ def build(args: Args):
   config = recipe.config
   if args.num_envs is not None:
     config = dataclasses.replace(config, num_envs=args.num_envs)
+  if args.policy_std is not None:
+    config = dataclasses.replace(config, policy_std=args.policy_std)
+  config.validate()
   overrides = {k: getattr(args, k) for k in
                ("learning_rate", "entropy_cost", "discount", "reward_scale")
                if getattr(args, k) is not None}

@@ -43,6 +43,8 @@ class BCConfig:
   """Hidden sizes of the policy mean MLP; ``()`` makes the mean linear in the obs."""
   activation: str = PPOConfig.activation
   """Name of a ``flax.linen`` activation."""
+  policy_std: str = PPOConfig.policy_std
+  """The policy's std parametrisation (``networks.STD_MODES``), as PPO's."""
   normalize_observations: bool = True
   """Normalise observations by the demonstrations' mean and std (else leave them raw)."""
 
@@ -50,7 +52,7 @@ class BCConfig:
   def from_ppo(cls, ppo_config: PPOConfig, **overrides) -> "BCConfig":
     """The BC config whose policy network is ``ppo_config``'s (for a warm start)."""
     kwargs = dict(policy_hidden=tuple(ppo_config.policy_hidden),
-                  activation=ppo_config.activation,
+                  activation=ppo_config.activation, policy_std=ppo_config.policy_std,
                   normalize_observations=ppo_config.normalize_observations)
     return cls(**{**kwargs, **overrides})
 
@@ -59,6 +61,9 @@ class BCConfig:
       raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
     if any(int(h) < 1 for h in self.policy_hidden):
       raise ValueError(f"policy_hidden sizes must be >= 1, got {tuple(self.policy_hidden)}")
+    if self.policy_std not in networks.STD_MODES:
+      raise ValueError(f"policy_std must be one of {networks.STD_MODES}, "
+                       f"got {self.policy_std!r}")
     if not callable(getattr(nn, self.activation, None)):
       raise ValueError(f"activation {self.activation!r} is not a flax.linen activation "
                        "(e.g. 'swish', 'tanh', 'relu')")
@@ -143,7 +148,8 @@ class BC:
   def create(cls, config: BCConfig, action_size: int) -> "BC":
     config.validate()
     ac = networks.make_actor_critic(action_size, tuple(config.policy_hidden),
-                                    activation=config.activation)
+                                    activation=config.activation,
+                                    std_mode=config.policy_std)
     return cls(config, ac)
 
   @property

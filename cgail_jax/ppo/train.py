@@ -44,7 +44,8 @@ class PPO:
   def create(cls, config: PPOConfig, env, action_size: int) -> "PPO":
     config.validate()
     ac = networks.make_actor_critic(action_size, config.policy_hidden,
-                                    config.value_hidden, config.activation)
+                                    config.value_hidden, config.activation,
+                                    config.policy_std)
     return cls(config, env, ac)
 
   @property

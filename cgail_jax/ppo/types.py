@@ -29,6 +29,8 @@ class PPOConfig:
   policy_hidden: Sequence[int] = (32, 32, 32, 32)
   value_hidden: Sequence[int] = (256, 256, 256, 256, 256)
   activation: str = "swish"
+  policy_std: str = "vector"
+  """How the policy's std is parametrised: ``networks.STD_MODES``."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
 
@@ -42,6 +44,8 @@ class PPOConfig:
       raise ValueError(
           f"num_unrolls * num_envs = {segments} is not divisible by "
           f"num_minibatches = {self.num_minibatches}")
+    if self.policy_std not in ("vector", "softplus"):
+      raise ValueError(f"policy_std must be 'vector' or 'softplus', got {self.policy_std!r}")
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
                  "num_epochs"):
       if getattr(self, name) < 1:

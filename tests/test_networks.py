@@ -1,0 +1,57 @@
+"""The policy's two std parametrisations, and an expert's round trip keeping its own."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from cgail_jax import experts, networks
+from cgail_jax.normalization import RunningStats
+
+
+def test_softplus_std_is_a_state_dependent_head():
+  policy = networks.GaussianPolicy(3, (8,), std_mode="softplus", min_std=1e-3)
+  obs = jax.random.normal(jax.random.PRNGKey(0), (5, 4))
+  params = policy.init(jax.random.PRNGKey(1), obs)
+  # Scale the output layer up so the std head differs visibly across states.
+  params = jax.tree.map(lambda x: x * 5.0, params)
+  mean, log_std = policy.apply(params, obs)
+  assert mean.shape == log_std.shape == (5, 3)
+  # The closed form from the MLP's 6 outputs: mean = first 3, std = softplus(last 3) + 1e-3.
+  out = networks.MLP((8,), 6, "swish", out_scale=0.01).apply(
+      {"params": params["params"]["MLP_0"]}, obs)
+  np.testing.assert_allclose(mean, out[:, :3], rtol=1e-6)
+  np.testing.assert_allclose(np.exp(log_std), jax.nn.softplus(out[:, 3:]) + 1e-3, rtol=1e-5)
+  assert float(jnp.std(log_std[:, 0])) > 1e-3  # varies with the state
+  assert float(jnp.min(jnp.exp(log_std))) >= 1e-3 * (1 - 1e-6)
+
+
+def test_vector_std_is_state_independent_and_initialised():
+  policy = networks.GaussianPolicy(2, (8,))
+  obs = jax.random.normal(jax.random.PRNGKey(0), (4, 3))
+  _, log_std = policy.apply(policy.init(jax.random.PRNGKey(1), obs), obs)
+  np.testing.assert_array_equal(log_std, np.full((4, 2), -0.5, np.float32))
+
+
+def test_unknown_std_mode_is_refused():
+  policy = networks.GaussianPolicy(2, (8,), std_mode="tanh")
+  with pytest.raises(ValueError, match="std_mode must be one of"):
+    policy.init(jax.random.PRNGKey(0), jnp.zeros((1, 3)))
+
+
+@pytest.mark.parametrize("mode", networks.STD_MODES)
+def test_expert_round_trip_keeps_its_std_mode(tmp_path, mode):
+  config = dataclasses.replace(experts.RECIPES["pointmass"].config, policy_std=mode)
+  ac = networks.make_actor_critic(2, config.policy_hidden, std_mode=mode)
+  params = ac.policy.init(jax.random.PRNGKey(3), jnp.zeros((1, 4)))
+  stats = RunningStats.create(4).update(jax.random.normal(jax.random.PRNGKey(4), (10, 4)))
+  experts.save(tmp_path / "e", "pointmass", config, params, stats, {"note": "test"})
+  loaded = experts.load("pointmass", tmp_path / "e")
+  assert loaded.info["policy_std"] == mode
+  obs = jax.random.normal(jax.random.PRNGKey(5), (6, 4))
+  expected = ac.policy.apply(params, stats.normalize(obs))
+  got = loaded.actor_critic.policy.apply(loaded.policy_params, loaded.obs_stats.normalize(obs))
+  for e, g in zip(expected, got):
+    np.testing.assert_array_equal(e, g)
