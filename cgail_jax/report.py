@@ -364,8 +364,10 @@ def learning_speed_markdown(results: dict[str, TaskResults], threshold: float = 
     cells = []
     for tr in results.values():
       c = learning_speed(tr, name, threshold)
+      # BC takes no environment steps: its curves count gradient steps.
+      unit = " gradient steps" if c is not None and tr.methods[name].method == "bc" else ""
       cells.append("—" if c is None else "never" if c.env_steps is None else
-                   f"{c.env_steps:,} ({_fmt(c.wall_s, 0)} s)")
+                   f"{c.env_steps:,}{unit} ({_fmt(c.wall_s, 0)} s)")
     rows.append([label, *cells])
   return _md_table(header, rows)
 
@@ -390,7 +392,8 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       learning_speed_markdown(results, threshold), "",
       "Seed-mean normalised curve (curves.csv) at the env steps all seeds evaluated at; the "
       "first evaluation after which it stays above the threshold to the last one. wall s: "
-      "seed mean. never: it does not; —: no curves.",
+      "seed mean. BC's are counted in gradient steps (it takes no environment steps). never: "
+      "it does not; —: no curves.",
   ]
   runs = [f"- {t}: device {tr.run.get('device', '?')}, wall {tr.run.get('wall_s', '?')} s, "
           f"commit {tr.run.get('commit', '?')}" for t, tr in results.items() if tr.run]

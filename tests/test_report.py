@@ -77,8 +77,9 @@ def make_tree(root, tasks=("hopper", "ant")):
     write_method(t, "cgail_k0.1", "cgail", 0.1, "C-GAIL k=0.1", to_return(task, [0.8] * 5))
     write_method(t, "gail", "gail", None, "GAIL", to_return(task, [0.5, 0.6, 0.7, 0.8, 0.9]),
                  GAIL_CURVE)
-    if task == "hopper":  # BC on one task only, without curves
-      write_method(t, "bc", "bc", None, "BC", to_return(task, [0.1, 0.2, 0.3, 0.4, 0.5]))
+    if task == "hopper":  # BC on one task only; its curves count gradient steps
+      write_method(t, "bc", "bc", None, "BC", to_return(task, [0.1, 0.2, 0.3, 0.4, 0.5]),
+                   K2_CURVE)
   (root / "dynamics").mkdir()  # experiments/dynamics.py's folder: not a task
   (root / "dynamics" / "phase_gail.png").write_bytes(b"")
   return root
@@ -143,7 +144,8 @@ def test_learning_speed_table(written):
   table = section(written[2][0].read_text(), "Learning speed")
   assert table["C-GAIL k=2"] == ["4,000 (42 s)", "4,000 (42 s)"]  # not 2000: it dips after
   assert table["GAIL"] == ["never", "never"]
-  assert table["C-GAIL k=0.1"] == ["—", "—"] and table["BC"] == ["—", "—"]  # no curves
+  assert table["C-GAIL k=0.1"] == ["—", "—"]  # no curves
+  assert table["BC"] == ["—", "4,000 gradient steps (42 s)"]  # not env steps
 
 
 def test_figure_is_a_png(written):

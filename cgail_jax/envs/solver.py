@@ -50,13 +50,14 @@ BRAX = {
     "walker2d": SolverSettings("newton", 4, 50),
 }
 
-# Chosen by benchmarks/solver_settings.py on one H100 (2026-12-13, 4096 envs; table in
-# benchmarks/results/solver_settings-2026-12-13-NVIDIA_H100_80GB_HBM3.md). HalfCheetah's
-# only faster candidate, iterations 4 / ls 8 (3.0x), drifted 0.0102 > 0.01, so it keeps
-# brax's settings; Walker2d's best passing one is 2.9x; Hopper's 5.7x.
+# Chosen by benchmarks/solver_settings.py (4096 envs). Hopper and Walker2d on one H100
+# (2026-12-13, benchmarks/results/solver_settings-2026-12-13-NVIDIA_H100_80GB_HBM3.md):
+# Hopper 2/4 at 5.7x, Walker2d 4/8 at 2.9x (the best passing one). HalfCheetah on one H200
+# (2026-12-14, ...-2026-12-14-NVIDIA_H200.md): every 4-iteration setting drifts 0.0100-0.0103
+# and 3 iterations 0.0117, so only 4/9 passes (0.0100), at 2.9x.
 TUNED = {
     "ant": BRAX["ant"],
-    "halfcheetah": BRAX["halfcheetah"],
+    "halfcheetah": SolverSettings("newton", 4, 9),
     "hopper": SolverSettings("newton", 2, 4),
     "swimmer": BRAX["swimmer"],
     "walker2d": SolverSettings("newton", 4, 8),
