@@ -104,13 +104,17 @@ def main(args: Args) -> None:
     for r in results:
       speedup = r["steps_per_s"] / base["steps_per_s"]
       rows.append([task, r["settings"] + (" (brax)" if r is base else ""),
-                   f"{r['steps_per_s']:,.0f}", f"{speedup:.2f}x", f"{r['drift']:.4f}",
+                   f"{r['steps_per_s']:,.0f}", f"{speedup:.2f}x", f"{r['drift']:.5f}",
                    "yes" if r["finite"] else "NaN", "yes" if r["passes"] else "no",
                    f"{r['compile_s']:.0f}", "<- chosen" if r is best else ""])
       print(rows[-1], flush=True)
     data["tasks"][task] = {
         "chosen": best["settings"],
         "results": [{k: v for k, v in r.items() if k != "qpos_head"} for r in results]}
+    report(args, rows, data)  # after each task, so a run cut short keeps what it measured
+
+
+def report(args: Args, rows: list, data: dict) -> None:
   headers = ["task", "settings", "steps/s", "vs brax", "drift (50 steps)", "finite",
              "passes", "compile s", ""]
   table = common.markdown_table(headers, rows)
@@ -120,7 +124,10 @@ def main(args: Args) -> None:
           f"finite and drift <= {DRIFT_LIMIT}.\n")
   print(table + note)
   if args.save:
-    path = common.save_results("solver_settings", "MJX solver settings: throughput and drift",
+    name = "solver_settings"
+    if tuple(args.tasks) != Args.tasks:
+      name += "_" + "_".join(args.tasks)
+    path = common.save_results(name, "MJX solver settings: throughput and drift",
                                table + note, data, "python " + " ".join(sys.argv))
     print(f"saved {path}")
 

@@ -6,6 +6,9 @@ drawn on device and a policy minibatch drawn from the rollout; rewards for the w
 rollout from the updated discriminator; then PPO's ``learn`` on those rewards. The three
 algorithms differ only in the discriminator (``Discriminator.algo``) and in k (traced,
 so a vmapped sweep over k and seeds is one program; k = 0 is plain GAIL/AIRL).
+
+With ``AdversarialConfig.generator_control`` set, PPO's loss also carries the generator's
+controller u2 (``generator_control``), with a traced gain alpha (alpha = 0: off, exactly).
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ import optax
 from flax import struct
 
 from cgail_jax import demos, networks
+from cgail_jax import generator_control as gc
 from cgail_jax.discriminator import Batch, Discriminator, controlled_loss
 from cgail_jax.normalization import RunningStats
 from cgail_jax.ppo import PPO, PPOHParams, TrainState, Transition, episode_metrics
@@ -32,6 +36,7 @@ class AdversarialConfig:
   disc_hidden: Sequence[int] = (256, 256)
   disc_updates: int = 8              # minibatch steps per iteration (imitation: 8 on Hopper)
   disc_batch_size: int = 512         # expert samples per step; as many policy samples
+  generator_control: gc.GeneratorControlConfig | None = None  # u2; None: off, as before
 
 
 @struct.dataclass
@@ -41,10 +46,12 @@ class AdversarialHParams:
   ppo: PPOHParams = PPOHParams()
   k: Any = 0.0                       # the controller's gain (eq. 31); 0 = no controller
   disc_learning_rate: Any = 3e-4
+  alpha: Any = 0.0                   # u2's gain (eq. 19); 0 = off. Needs generator_control
 
   def as_arrays(self) -> "AdversarialHParams":
-    return AdversarialHParams(self.ppo.as_arrays(), jnp.asarray(self.k, jnp.float32),
-                              jnp.asarray(self.disc_learning_rate, jnp.float32))
+    f32 = lambda v: jnp.asarray(v, jnp.float32)
+    return AdversarialHParams(self.ppo.as_arrays(), f32(self.k),
+                              f32(self.disc_learning_rate), f32(self.alpha))
 
 
 @struct.dataclass
@@ -62,11 +69,17 @@ class Adversarial:
   disc: Discriminator
   config: AdversarialConfig
   expert_obs_stats: RunningStats     # fixed input normaliser of the discriminator
+  expert_density: gc.ExpertDensity | None = None  # E of u2, fitted once in ``create``
 
   @classmethod
   def create(cls, ppo: PPO, config: AdversarialConfig, expert: demos.ExpertData):
     stats = RunningStats.create(expert.obs.shape[-1]).update(expert.obs)
-    return cls(ppo, Discriminator(config.algo, tuple(config.disc_hidden)), config, stats)
+    density = None
+    if config.generator_control is not None:
+      density = gc.fit_for_policy(config.generator_control, expert, ppo.actor_critic.policy,
+                                  ppo.config.normalize_observations)
+    return cls(ppo, Discriminator(config.algo, tuple(config.disc_hidden)), config, stats,
+               density)
 
   @property
   def disc_optimizer(self):
@@ -128,6 +141,16 @@ class Adversarial:
                          hparams.ppo.discount)
     return r.reshape(shape)
 
+  def _generator_control(self, hparams: AdversarialHParams, traj: Transition) -> dict:
+    """``learn``'s u2 arguments: the bound loss term and log E of the rollout [U, T, B]."""
+    if self.expert_density is None:
+      return {}
+    term = gc.policy_term(hparams.alpha, hparams.ppo.entropy_cost,
+                          self.config.generator_control.max_log_ratio)
+    # raw_action: pi's density is that of the unclipped sample, so E's must be too
+    return {"policy_term": term,
+            "term_data": self.expert_density.log_prob(traj.obs, traj.raw_action)}
+
   def train_step(self, hparams: AdversarialHParams, state: AdversarialState, key,
                  expert: demos.ExpertData):
     """One iteration: rollout, discriminator updates, learned rewards, PPO update."""
@@ -138,7 +161,8 @@ class Adversarial:
     params, opt_state, disc_metrics = self.disc_step(hparams, state, flat, expert, k_disc)
     state = state.replace(disc_params=params, disc_opt_state=opt_state)
     rewards = self.rewards(hparams, state, traj)
-    ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn)
+    ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn,
+                                            **self._generator_control(hparams, traj))
     metrics = {**ppo_metrics, **disc_metrics, **episode_metrics(stats, traj),
                "disc/reward_mean": jnp.mean(rewards)}
     return state.replace(ppo=ppo_state), metrics

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 from typing import Literal
 
@@ -18,8 +19,14 @@ class RunConfig:
   k: str = "1"
   """Controller gain(s), comma separated, e.g. 0.1,1,10: every value runs in one vmapped
   program. Used by cgail and airl (controlled AIRL when > 0); gail forces 0."""
+  alpha: str = "0"
+  """Generator controller gain(s) (eq. 19), comma separated; every (k, alpha) runs in one
+  vmapped program. 0: off, the paper's D-only controlled GAIL; < 0: negative feedback
+  towards a Gaussian fitted to the demos (cgail only; see cgail_jax/generator_control.py)."""
+  density_steps: int | None = None
+  """BC steps fitting the expert density of --alpha (default 10000; smoke: 100)."""
   seeds: int = 1
-  """Seeds per k (seed, seed+1, ...), vmapped in the same program."""
+  """Seeds per (k, alpha) (seed, seed+1, ...), vmapped in the same program."""
   seed: int = 0
   """First seed."""
   preset: Literal["default", "smoke"] = "default"
@@ -62,15 +69,17 @@ class RunConfig:
   """Replace an existing --out directory."""
 
   def ks(self) -> list[float]:
-    try:
-      values = [float(v) for v in self.k.split(",") if v.strip()]
-    except ValueError:
-      raise ValueError(f"--k {self.k!r}: expected numbers separated by commas") from None
-    if not values:
-      raise ValueError("--k needs at least one value")
+    values = _numbers("k", self.k)
     if any(v < 0 for v in values):
       raise ValueError(f"--k {self.k}: the controller gain must be >= 0")
     return values
+
+  def alphas(self) -> list[float]:
+    return _numbers("alpha", self.alpha)
+
+  def generator_control(self) -> bool:
+    """Whether u2 is built: some alpha != 0 (alpha = 0 alone runs the program as before)."""
+    return any(a != 0 for a in self.alphas())
 
   def validate(self) -> None:
     if self.algo not in ALGOS:
@@ -78,6 +87,9 @@ class RunConfig:
     ks = self.ks()
     if self.algo == "gail" and any(v != 0 for v in ks):
       raise ValueError("--algo gail is k = 0; use --algo cgail for k > 0")
+    if self.generator_control() and self.algo != "cgail":
+      raise ValueError(f"--alpha {self.alpha}: the generator controller runs with "
+                       f"--algo cgail only (got --algo {self.algo}); use --alpha 0")
     for name in ("seeds", "chunks", "eval_episodes", "disc_updates", "disc_batch_size",
                  "bc_batch_size", "dagger_rounds_steps"):
       if getattr(self, name) < 1:
@@ -86,3 +98,18 @@ class RunConfig:
       raise ValueError("--total-steps must be >= 1")
     if self.init_from_bc < 0:
       raise ValueError("--init-from-bc must be >= 0")
+    if self.density_steps is not None and self.density_steps < 1:
+      raise ValueError("--density-steps must be >= 1")
+
+
+def _numbers(flag: str, text: str) -> list[float]:
+  """The finite numbers of a comma-separated flag value; a ValueError naming the flag."""
+  try:
+    values = [float(v) for v in text.split(",") if v.strip()]
+  except ValueError:
+    raise ValueError(f"--{flag} {text!r}: expected numbers separated by commas") from None
+  if not values:
+    raise ValueError(f"--{flag} needs at least one value")
+  if not all(math.isfinite(v) for v in values):
+    raise ValueError(f"--{flag} {text}: expected finite numbers")
+  return values

@@ -1,12 +1,13 @@
-"""What ``experiments/run.py`` runs: any algorithm, a vmapped grid of (k, seed) runs,
-through the shared host loop, run directory, evaluation and checkpoints.
+"""What ``experiments/run.py`` runs: any algorithm, a vmapped grid of (k, alpha, seed)
+runs, through the shared host loop, run directory, evaluation and checkpoints.
 
 Each algorithm is reduced to an ``Algorithm``: ``init(key, expert)``, a pure
 ``step(hparams, state, key, expert)``, the policy it evaluates, and its traced
-hyper-parameters for a given k. The runner stacks one hyper-parameter set and one key per
-run (k x seeds) and ``jax.vmap``s init, the chunk of steps and the evaluation over them, so
-the whole grid is one XLA program; run (k_i, seed_j) is the same computation as the solo
-run with that k and seed.
+hyper-parameters for a given k and alpha. The runner stacks one hyper-parameter set and one
+key per run (k x alpha x seeds) and ``jax.vmap``s init, the chunk of steps and the
+evaluation over them, so the whole grid is one XLA program; run (k_i, seed_j) is the same
+computation as the solo run with that k and seed. alpha (the generator's controller,
+``generator_control``) joins the grid only when some value is not 0.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from cgail_jax import cli, demos, envs, evaluation, experts, loop, runs, scores, sharding
+from cgail_jax import generator_control as gc
 from cgail_jax.adversarial import Adversarial, AdversarialConfig, AdversarialHParams
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
                                  DAggerHParams, warm_start)
@@ -35,6 +37,7 @@ CPU_STEPS_PER_S = 1_000
 IMITATION_STEPS = {"pointmass": 400_000}
 DEFAULT_IMITATION_STEPS = 10_000_000
 SMOKE_PPO = dict(num_envs=8, unroll_length=5, num_unrolls=2, num_minibatches=2, num_epochs=1)
+DENSITY_STEPS, SMOKE_DENSITY_STEPS = 10_000, 100  # BC steps fitting u2's expert density
 
 
 @dataclasses.dataclass(frozen=True)
@@ -42,7 +45,7 @@ class Algorithm:
   init: Callable[[Any, demos.ExpertData], Any]
   step: Callable[[Any, Any, Any, demos.ExpertData], tuple[Any, dict]]
   policy_fn: Callable[[Any], evaluation.PolicyFn]
-  hparams: Callable[[float], Any]
+  hparams: Callable[..., Any]  # (k, alpha=0.0) -> traced hyper-parameters
   steps_per_step: int      # env steps (bc: gradient steps) one step takes
   default_total: int
 
@@ -71,10 +74,16 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
 
   if cfg.algo in ("gail", "cgail", "airl"):
     ppo = PPO.create(ppo_cfg, envs.wrap_for_training(raw_env), act_size)
+    control = None
+    if cfg.generator_control():
+      steps = cfg.density_steps or (SMOKE_DENSITY_STEPS if smoke else DENSITY_STEPS)
+      control = gc.GeneratorControlConfig(fit_steps=steps, batch_size=cfg.bc_batch_size,
+                                          learning_rate=cfg.bc_learning_rate, seed=cfg.seed)
     adv = Adversarial.create(ppo, AdversarialConfig(
         algo="airl" if cfg.algo == "airl" else "gail",
         disc_updates=2 if smoke else cfg.disc_updates,
-        disc_batch_size=64 if smoke else cfg.disc_batch_size), expert_data)
+        disc_batch_size=64 if smoke else cfg.disc_batch_size,
+        generator_control=control), expert_data)
 
     def init(key, expert):
       k_adv, k_bc, k_fit = jax.random.split(key, 3)
@@ -89,7 +98,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
         init=init, step=adv.train_step,
         policy_fn=lambda s: evaluation.gaussian_policy_fn(
             ppo.actor_critic, s.ppo.params["policy"], s.ppo.obs_stats),
-        hparams=lambda k: AdversarialHParams(ppo_hp, k, cfg.disc_learning_rate),
+        hparams=lambda k, alpha=0.0: AdversarialHParams(ppo_hp, k, cfg.disc_learning_rate,
+                                                        alpha),
         steps_per_step=ppo_cfg.steps_per_iteration,
         default_total=(2 * ppo_cfg.steps_per_iteration if smoke else
                        IMITATION_STEPS.get(cfg.env, DEFAULT_IMITATION_STEPS)))
@@ -97,7 +107,7 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
   if cfg.algo == "bc":
     return Algorithm(
         init=bc.init, step=bc.train_step, policy_fn=bc.policy_fn,
-        hparams=lambda k: bc_hp, steps_per_step=1,
+        hparams=lambda k, alpha=0.0: bc_hp, steps_per_step=1,
         default_total=20 if smoke else 100_000)
 
   expert = experts.load(cfg.env)
@@ -111,14 +121,36 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
                          expert.mean_action)
   return Algorithm(
       init=dagger.init, step=lambda h, s, k, e: dagger.round_step(h, s, k),
-      policy_fn=dagger.policy_fn, hparams=lambda k: DAggerHParams(bc_hp),
+      policy_fn=dagger.policy_fn, hparams=lambda k, alpha=0.0: DAggerHParams(bc_hp),
       steps_per_step=dagger_cfg.rows_per_round,
       default_total=2 * dagger_cfg.rows_per_round if smoke else 20 * dagger_cfg.rows_per_round)
 
 
-def grid(cfg: RunConfig) -> list[tuple[float, int]]:
+def run_grid(cfg: RunConfig) -> list[tuple[float, float, int]]:
+  """Every run's (k, alpha, seed), seeds innermost."""
   ks = cfg.ks() if cfg.algo in ("cgail", "airl") else [0.0]
-  return [(k, cfg.seed + j) for k in ks for j in range(cfg.seeds)]
+  alphas = cfg.alphas() if cfg.generator_control() else [0.0]
+  return [(k, a, cfg.seed + j) for k in ks for a in alphas for j in range(cfg.seeds)]
+
+
+def grid(cfg: RunConfig) -> list[tuple[float, int]]:
+  """Every run's (k, seed): ``run_grid`` without alpha."""
+  return [(k, s) for k, _, s in run_grid(cfg)]
+
+
+def run_label(k: float, alpha: float, seed: int, with_alpha: bool) -> str:
+  return f"k={k:g},alpha={alpha:g},seed={seed}" if with_alpha else f"k={k:g},seed={seed}"
+
+
+def warn_outside_theory(cfg: RunConfig) -> None:
+  """One stderr line when a (k, alpha != 0) lies outside Assumption 4.1."""
+  if not cfg.generator_control():
+    return
+  lam = ppo_setup(cfg)[1].entropy_cost
+  points = sorted({(k, a) for k, a, _ in run_grid(cfg)})
+  message = gc.region_warning(points, float(lam))
+  if message:
+    print(f"warning: {message}", file=sys.stderr)
 
 
 def stack(trees):
@@ -145,13 +177,15 @@ def run(cfg: RunConfig) -> Path:
                               max_seconds=cfg.max_seconds)
   cfg.validate()
   spec = envs.task_spec(cfg.env)
+  warn_outside_theory(cfg)
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
   raw_env = envs.make(cfg.env)
   alg = build(cfg, raw_env, expert_data)
-  pairs = grid(cfg)
-  labels = [f"k={k:g},seed={s}" for k, s in pairs]
+  pairs = run_grid(cfg)
+  with_alpha = cfg.generator_control()
+  labels = [run_label(k, a, s, with_alpha) for k, a, s in pairs]
   total = cfg.total_steps or alg.default_total
   iters = max(1, math.ceil(total / alg.steps_per_step / cfg.chunks))
   steps_per_chunk = iters * alg.steps_per_step
@@ -176,8 +210,9 @@ def run(cfg: RunConfig) -> Path:
   mesh = sharding.make_mesh(sharding.device_count(cfg.devices))
   padded = sharding.pad(pairs, sharding.padded_runs(len(pairs), mesh.size))
   per_run = sharding.over_runs(mesh) if len(padded) > 1 else sharding.replicated(mesh)
-  hparams = sharding.put(stack([alg.hparams(k).as_arrays() for k, _ in padded]), per_run)
-  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, s in padded]
+  hparams = sharding.put(stack([alg.hparams(k, a).as_arrays() for k, a, _ in padded]),
+                         per_run)
+  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, _, s in padded]
   init_keys = sharding.put(stack([s[0] for s in seeds]), per_run)
   keys = sharding.put(stack([s[1] for s in seeds]), per_run)
   expert_data = sharding.put(expert_data, sharding.replicated(mesh))
@@ -222,15 +257,16 @@ def run(cfg: RunConfig) -> Path:
   if not hasattr(evaluate, "last"):
     evaluate(state, done)
   returns, norm = evaluate.last
-  results = [{"k": k, "seed": s, "return_mean": float(r.mean()), "return_std": float(r.std()),
-              "normalized_score": float(n)} for (k, s), r, n in zip(pairs, returns, norm)]
+  results = [{"k": k, **({"alpha": a} if with_alpha else {}), "seed": s,
+              "return_mean": float(r.mean()), "return_std": float(r.std()),
+              "normalized_score": float(n)} for (k, a, s), r, n in zip(pairs, returns, norm)]
   run_dir.write_json("eval.json", {
       "task": cfg.env, "algo": cfg.algo, "chunks_done": done, "chunks": cfg.chunks,
       "steps_per_run": done * steps_per_chunk, "eval_episodes": cfg.eval_episodes,
       "wall_s_this_session": time.time() - started, "device": cli.device_description(),
       "commit": cli.git_commit(), "runs": results})
-  for r in results:
-    print(f"{cfg.env} {cfg.algo} k={r['k']:g} seed={r['seed']}: return "
+  for r, label in zip(results, labels):
+    print(f"{cfg.env} {cfg.algo} {label.replace(',', ' ')}: return "
           f"{r['return_mean']:.1f} +- {r['return_std']:.1f}, normalised "
           f"{r['normalized_score']:.3f}")
   print(f"run directory: {run_dir.path}")

@@ -36,7 +36,7 @@ def gae(rewards, values, next_values, termination, done, discount, gae_lambda):
 
 
 def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, targets,
-             hparams):
+             hparams, policy_term=None, term_data=None):
   """The PPO objective on one minibatch, to be minimised.
 
   Args:
@@ -46,6 +46,9 @@ def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, ta
     raw_action, old_log_prob: from the acting policy, [N, act_size] and [N].
     advantages, targets: float32 [N].
     hparams: ``PPOHParams`` (clip_eps, value_cost, entropy_cost used here).
+    policy_term: optional ``(log_prob [N], old_log_prob [N], term_data) -> (loss, metrics)``
+      added to the loss (the generator's controller); None leaves the loss as it was.
+    term_data: its per-sample inputs, leaves [N, ...].
 
   Returns:
     (loss, metrics) with metrics keyed ``ppo/...``.
@@ -66,4 +69,8 @@ def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, ta
       "ppo/approx_kl": jnp.mean((ratio - 1.0) - jnp.log(ratio)),
       "ppo/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > hparams.clip_eps),
   }
+  if policy_term is not None:
+    term, term_metrics = policy_term(log_prob, old_log_prob, term_data)
+    loss = loss + term
+    metrics.update(term_metrics)
   return loss, metrics

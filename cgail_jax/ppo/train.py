@@ -91,9 +91,12 @@ class PPO:
         hparams.discount, hparams.gae_lambda)
     return swap(adv), swap(targets)
 
-  def learn(self, hparams: PPOHParams, state: TrainState, traj: Transition, rewards, key):
+  def learn(self, hparams: PPOHParams, state: TrainState, traj: Transition, rewards, key,
+            policy_term=None, term_data=None):
     """Observation statistics update, GAE, then epochs x minibatches of PPO updates.
 
+    ``policy_term`` and ``term_data`` (leaves [U, T, B, ...], shuffled with the rollout)
+    go to ``ppo_loss``; None, the default, trains PPO as it was.
     Returns (state, metrics averaged over all updates).
     """
     cfg = self.config
@@ -104,6 +107,8 @@ class PPO:
         "obs": obs_stats.normalize(traj.obs), "raw_action": traj.raw_action,
         "old_log_prob": traj.log_prob, "advantages": adv, "targets": targets,
     }
+    if term_data is not None:
+      data["term_data"] = term_data
     data = jax.tree.map(_flatten_time_batch, data)
     num = data["targets"].shape[0]
 
@@ -113,7 +118,7 @@ class PPO:
         a = batch["advantages"]
         batch = dict(batch, advantages=(a - a.mean()) / (a.std() + 1e-8))
       grads, metrics = jax.grad(losses.ppo_loss, has_aux=True)(
-          params, self.actor_critic, hparams=hparams, **batch)
+          params, self.actor_critic, hparams=hparams, policy_term=policy_term, **batch)
       params, opt_state = self._apply_grads(params, opt_state, grads, hparams)
       return (params, opt_state), metrics
 
