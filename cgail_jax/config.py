@@ -24,7 +24,8 @@ class RunConfig:
   vmapped program. 0: off, the paper's D-only controlled GAIL; < 0: negative feedback
   towards a Gaussian fitted to the demos (cgail only; see cgail_jax/generator_control.py)."""
   density_steps: int | None = None
-  """BC steps fitting the expert density of --alpha (default 10000; smoke: 100)."""
+  """BC steps (of --bc-batch-size, at --bc-learning-rate) fitting the expert density that
+  --alpha needs (default 10000; smoke: 100)."""
   seeds: int = 1
   """Seeds per (k, alpha) (seed, seed+1, ...), vmapped in the same program."""
   seed: int = 0

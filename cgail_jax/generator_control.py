@@ -29,13 +29,14 @@ From eq. 30 to a sampled loss (c = p(s), y = pi(a|s), D_p = the paper's D = 1 - 
 3. Densities. pi and E are densities of continuous actions, often > 1: the E in (0, 1] of
    eqs. 24-28 does not hold, and log E has no fixed sign or unit. g sees only the unit-free
    pi/E and, through the baseline, differences of log E between samples. The ratio is what
-   blows up (a young policy acts where E has no mass): with l = log pi - log E,
-     g = lam (min(l, M) - log pi) - alpha exp(min(l, M)),   M = max_log_ratio,
-   i.e. log E is floored at log pi - M. A clipped sample's cost is a constant, so u2 pushes
-   only where pi is within e^M of E: it falls silent far from E, as the paper's linear
-   feedback, derived about z*, is local (``gen_control/clip_fraction`` says how often). The
-   demos are deterministic, so the fitted std shrinks to the mean's residual; E is smoothed
-   by a Gaussian kernel (variance std^2 + smoothing_std^2), which also bounds log E above.
+   blows up (a young policy acts where E has no mass): with l = log pi - log E clipped to
+   [-M, M] (M = max_log_ratio), i.e. log E held within M of log pi,
+     g = lam (clip(l) - log pi) - alpha exp(clip(l)).
+   g is finite whatever E says. A clipped sample's cost no longer depends on E, so u2 acts
+   through the samples where pi/E is within e^M of 1 and falls silent far from E, as the
+   paper's linear feedback, derived about z*, is local (``gen_control/clip_fraction`` says
+   how often). The demos are deterministic, so the fitted std shrinks to the mean's
+   residual; E is smoothed by a Gaussian kernel (variance std^2 + smoothing_std^2).
 4. alpha = 0. u2's lam part has no gain of its own (eq. 19 ties it to the entropy
    coefficient), so u2 is on iff alpha != 0: g is replaced by 0 with ``jnp.where`` (no
    0 * inf), and loss and gradient are exactly those of D-only controlled GAIL.
@@ -77,7 +78,7 @@ class GeneratorControlConfig:
   smoothing_std: float = 0.05
   """Gaussian kernel E is smoothed with: its variance is the fit's plus this squared."""
   max_log_ratio: float = 5.0
-  """M: log(pi/E) is clipped above at M in the cost."""
+  """M: log(pi/E) is clipped to [-M, M] in the cost."""
   seed: int = 0
   """Key of the fit: one E for every run of a sweep, so runs differ in alpha, not in E."""
 
@@ -145,12 +146,12 @@ def fit_for_policy(config: GeneratorControlConfig, expert: demos.ExpertData,
 
 
 def control_cost(log_pi, log_expert, alpha, lam, max_log_ratio):
-  """g = dF/dpi at each sample, the log ratio clipped above (module docstring, 3).
+  """g = dF/dpi at each sample, the log ratio clipped to [-M, M] (module docstring, 3).
 
   log_pi, log_expert: float32 [N]; alpha, lam: traced []; max_log_ratio: float.
   Returns float32 [N].
   """
-  log_ratio = jnp.minimum(log_pi - log_expert, max_log_ratio)
+  log_ratio = jnp.clip(log_pi - log_expert, -max_log_ratio, max_log_ratio)
   return lam * (log_ratio - log_pi) - alpha * jnp.exp(log_ratio)
 
 
@@ -179,7 +180,7 @@ def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio):
       "gen_control/cost": jnp.mean(cost),
       # on the first epoch, an estimate of KL(pi || E), whether u2 is on or not
       "gen_control/log_ratio": jnp.mean(log_ratio),
-      "gen_control/clip_fraction": jnp.mean(log_ratio > max_log_ratio),
+      "gen_control/clip_fraction": jnp.mean(jnp.abs(log_ratio) > max_log_ratio),
   }
   return loss, metrics
 
@@ -222,6 +223,6 @@ def region_warning(points: Sequence[tuple[float, float]], lam: float, c: float =
       outside.append(f"(k={k:g}, alpha={alpha:g}: fails {failed}{flow})")
   if not outside:
     return None
-  return (f"outside Assumption 4.1 (lambda = entropy cost {lam:g}, c = {c:g}), so Theorem "
-          f"4.2 does not cover: {' '.join(outside)}; the flow PPO runs is stable at z* "
-          f"iff alpha <= lambda (generator_control.py)")
+  return (f"Theorem 4.2 does not cover {' '.join(outside)}: outside Assumption 4.1 with "
+          f"lambda = entropy cost {lam:g}, c = {c:g}; the flow PPO runs is stable at z* "
+          f"iff alpha <= lambda (see cgail_jax/generator_control.py)")
