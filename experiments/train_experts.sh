@@ -3,21 +3,41 @@
 #   bash experiments/train_experts.sh SECONDS OUT_DIR TASK [TASK ...]
 # Each task: experiments/train_expert.py with --max-seconds SECONDS (the processes share the
 # GPU, so each gets a part of it), the expert to data/experts/<task>, then
-# experiments/make_demos.py. Logs go to OUT_DIR/<task>-{train,demos}.log.
+# experiments/make_demos.py. Logs go to OUT_DIR/<task>-{train,demos}.log. An existing
+# data/experts/<task> or data/demos/<task>.npz is refused (FORCE=1 replaces them).
 set -u
+if [ $# -lt 3 ]; then
+  echo "usage: bash experiments/train_experts.sh SECONDS OUT_DIR TASK [TASK ...]" >&2; exit 2
+fi
 seconds=$1 out=$2
 shift 2
+if [ "${FORCE:-0}" != 1 ]; then
+  for task in "$@"; do
+    for path in "data/experts/$task" "data/demos/$task.npz"; do
+      if [ -e "$path" ]; then echo "error: $path exists (FORCE=1 replaces it)" >&2; exit 2; fi
+    done
+  done
+fi
+force=()
+[ "${FORCE:-0}" = 1 ] && force=(--force)
+stamp=$(date +%Y%m%d-%H%M%S)
 mkdir -p "$out"
+pids=()
 export XLA_PYTHON_CLIENT_PREALLOCATE=false  # several processes share the card's memory
 for task in "$@"; do
   timeout $((seconds + 150)) python3 experiments/train_expert.py --env "$task" --chunks 20 \
-    --eval-episodes 64 --max-seconds "$seconds" --out "runs/$task-expert" --force \
+    --eval-episodes 64 --max-seconds "$seconds" --out "runs/$task-expert-$stamp" "${force[@]}" \
     --save-expert "data/experts/$task" >"$out/$task-train.log" 2>&1 &
+  pids+=($!)
 done
-wait
+status=0
+for pid in "${pids[@]}"; do wait "$pid" || status=1; done
+pids=()
 for task in "$@"; do
-  timeout 240 python3 experiments/make_demos.py --env "$task" --force \
+  timeout 240 python3 experiments/make_demos.py --env "$task" "${force[@]}" \
     >"$out/$task-demos.log" 2>&1 &
+  pids+=($!)
 done
-wait
+for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 for task in "$@"; do tail -n 4 "$out/$task-train.log" "$out/$task-demos.log"; done
+exit $status
