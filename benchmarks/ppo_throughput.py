@@ -35,8 +35,9 @@ class Args:
   chunks: int = 5
   raw_steps: int = 500
   eval_episodes: int = 128
-  policy_std: tuple[str, ...] = ("vector", "softplus")
-  """Our PPO's std parametrisations to run, each a row (see cgail_jax/networks.py)."""
+  variants: tuple[str, ...] = ("vector", "softplus")
+  """Our PPO variants, each a row: STD (vector or softplus, see cgail_jax/networks.py),
+  optionally +epoch-gae (advantages recomputed before every epoch)."""
   skip_brax: bool = False
   save: bool = True
 
@@ -57,9 +58,21 @@ def raw_rollout(task: str, num_envs: int, steps: int) -> tuple[float, float]:
   return num_envs * steps / seconds, compile_s
 
 
-def ours(args: Args, policy_std: str) -> dict:
+def variant_config(config, variant: str):
+  std, _, extra = variant.partition("+")
+  if extra not in ("", "epoch-gae"):
+    raise SystemExit(f"--variants: {variant!r}: unknown option {extra!r} (valid: epoch-gae)")
+  config = dataclasses.replace(config, policy_std=std, advantages_per_epoch=bool(extra))
+  try:
+    config.validate()
+  except ValueError as e:
+    raise SystemExit(f"--variants: {variant!r}: {e}")
+  return config
+
+
+def ours(args: Args, variant: str) -> dict:
   recipe = experts.RECIPES[args.task]
-  config = dataclasses.replace(recipe.config, num_envs=args.num_envs, policy_std=policy_std)
+  config = variant_config(dataclasses.replace(recipe.config, num_envs=args.num_envs), variant)
   raw_env = envs.make(args.task)
   ppo = PPO.create(config, envs.wrap_for_training(raw_env), raw_env.action_size)
   hp = recipe.hparams.as_arrays()
@@ -84,7 +97,7 @@ def ours(args: Args, policy_std: str) -> dict:
       train_s += dt
     returns = np.asarray(eval_fn(state, jax.random.PRNGKey(100 + c)))
     curve.append((float(state.env_steps), float(returns.mean())))
-    print(f"ours ({policy_std}): {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
+    print(f"ours ({variant}): {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
   steps_after_first = (args.chunks - 1) * iters * config.steps_per_iteration
   return {"steps": float(state.env_steps), "wall_s": time.perf_counter() - start,
           "first_chunk_s": first_chunk_s,
@@ -121,19 +134,22 @@ def brax_ppo(args: Args) -> dict:
 
 
 def main(args: Args) -> None:
+  recipe = experts.RECIPES[args.task].config
+  for variant in args.variants:  # refuse a bad variant before anything runs
+    variant_config(recipe, variant)
   raw_sps, raw_compile = raw_rollout(args.task, args.num_envs, args.raw_steps)
   print(f"raw: {raw_sps:,.0f} steps/s (compile {raw_compile:.0f} s)", flush=True)
   result = {"raw": {"steps_per_s": raw_sps, "compile_s": raw_compile}}
-  for mode in args.policy_std:
-    result[f"ours-{mode}"] = ours(args, mode)
+  for variant in args.variants:
+    result[f"ours-{variant}"] = ours(args, variant)
   if not args.skip_brax:
     result["brax"] = brax_ppo(args)
   rows = [["raw rollout (random actions)", f"{raw_sps:,.0f}", "1.00x", "", "", ""]]
-  names = [f"ours-{mode}" for mode in args.policy_std] + ["brax"]
+  names = [f"ours-{v}" for v in args.variants] + ["brax"]
   for name in names:
     if name in result:
       r = result[name]
-      label = f"ours PPO, {name[5:]} std" if name.startswith("ours-") else "brax PPO"
+      label = f"ours PPO ({name[5:]})" if name.startswith("ours-") else "brax PPO"
       rows.append([label, f"{r['steps_per_s']:,.0f}",
                    f"{r['steps_per_s'] / raw_sps:.2f}x", f"{r['steps']:.3g}",
                    f"{r['wall_s']:.0f}", f"{r['final_return']:.0f}"])
@@ -142,9 +158,9 @@ def main(args: Args) -> None:
       rows)
   if "brax" in result:
     table += "\n"
-    for mode in args.policy_std:
-      ours_r, brax_r = result[f"ours-{mode}"], result["brax"]
-      table += (f"\nours ({mode} std) / brax: training steps/s "
+    for variant in args.variants:
+      ours_r, brax_r = result[f"ours-{variant}"], result["brax"]
+      table += (f"\nours ({variant}) / brax: training steps/s "
                 f"{ours_r['steps_per_s'] / brax_r['steps_per_s']:.2f}x, final return "
                 f"{ours_r['final_return']:.0f} vs {brax_r['final_return']:.0f}")
   print(table)

@@ -102,14 +102,17 @@ class PPO:
     cfg = self.config
     obs_stats = (state.obs_stats.update(traj.obs) if cfg.normalize_observations
                  else state.obs_stats)
-    adv, targets = self.advantages(state.params, obs_stats, traj, rewards, hparams)
-    data = {
-        "obs": obs_stats.normalize(traj.obs), "raw_action": traj.raw_action,
-        "old_log_prob": traj.log_prob, "advantages": adv, "targets": targets,
-    }
+    fixed = {"obs": obs_stats.normalize(traj.obs), "raw_action": traj.raw_action,
+             "old_log_prob": traj.log_prob}
     if term_data is not None:
-      data["term_data"] = term_data
-    data = jax.tree.map(_flatten_time_batch, data)
+      fixed["term_data"] = term_data
+
+    def with_advantages(params):
+      adv, targets = self.advantages(params, obs_stats, traj, rewards, hparams)
+      return jax.tree.map(_flatten_time_batch,
+                          dict(fixed, advantages=adv, targets=targets))
+
+    data = with_advantages(state.params)
     num = data["targets"].shape[0]
 
     def minibatch_update(carry, batch):
@@ -123,9 +126,11 @@ class PPO:
       return (params, opt_state), metrics
 
     def epoch(carry, epoch_key):
+      # Without advantages_per_epoch every epoch uses ``data``'s, from the initial values.
+      epoch_data = with_advantages(carry[0]) if cfg.advantages_per_epoch else data
       perm = jax.random.permutation(epoch_key, num)
       shuffled = jax.tree.map(
-          lambda x: x[perm].reshape((cfg.num_minibatches, -1) + x.shape[1:]), data)
+          lambda x: x[perm].reshape((cfg.num_minibatches, -1) + x.shape[1:]), epoch_data)
       return jax.lax.scan(minibatch_update, carry, shuffled)
 
     (params, opt_state), metrics = jax.lax.scan(

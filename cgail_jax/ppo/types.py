@@ -31,6 +31,9 @@ class PPOConfig:
   activation: str = "swish"
   policy_std: str = "vector"
   """How the policy's std is parametrised: ``networks.STD_MODES``."""
+  advantages_per_epoch: bool = False
+  """Recompute GAE and value targets with the current value network before every epoch
+  (brax recomputes them per minibatch); False: once per iteration, before the epochs."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
 
