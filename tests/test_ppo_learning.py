@@ -63,3 +63,24 @@ def test_vmap_over_seeds_equals_solo_runs(setup):
     solo, _ = chunk(solo_hp, solo_state, run_keys[i])
     jax.tree.map(lambda b, s: np.testing.assert_allclose(b[i], s, rtol=1e-3, atol=1e-4),
                  batched.params, solo.params)
+
+
+def test_advantages_per_epoch_recomputes_with_the_current_values():
+  """One epoch: the same update either way (the first epoch uses the initial values). Two
+  epochs: the second epoch's advantages come from the updated value net, so the runs part."""
+  import dataclasses
+  raw = PointMass()
+
+  def one_iteration(**overrides):
+    cfg = dataclasses.replace(CONFIG, num_envs=8, num_minibatches=2, **overrides)
+    ppo = PPO.create(cfg, envs.wrap_for_training(raw, EPISODE), raw.action_size)
+    state = ppo.init(jax.random.PRNGKey(0), raw.observation_size)
+    state, _ = jax.jit(ppo.train_step)(PPOHParams().as_arrays(), state, jax.random.PRNGKey(1))
+    return jax.tree.leaves(state.params)
+
+  for a, b in zip(one_iteration(num_epochs=1),
+                  one_iteration(num_epochs=1, advantages_per_epoch=True)):
+    np.testing.assert_array_equal(a, b)
+  diffs = [float(jnp.max(jnp.abs(a - b))) for a, b in zip(
+      one_iteration(num_epochs=2), one_iteration(num_epochs=2, advantages_per_epoch=True))]
+  assert max(diffs) > 1e-6, diffs
