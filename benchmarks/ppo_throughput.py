@@ -37,7 +37,8 @@ class Args:
   eval_episodes: int = 128
   variants: tuple[str, ...] = ("vector", "softplus")
   """Our PPO variants, each a row: STD (vector or softplus, see cgail_jax/networks.py),
-  optionally +epoch-gae (advantages recomputed before every epoch)."""
+  then any of +tanh (tanh-squashed actions, brax's; default: clipped) and +epoch-gae
+  (advantages recomputed before every epoch), e.g. softplus+tanh+epoch-gae."""
   skip_brax: bool = False
   save: bool = True
 
@@ -58,11 +59,22 @@ def raw_rollout(task: str, num_envs: int, steps: int) -> tuple[float, float]:
   return num_envs * steps / seconds, compile_s
 
 
+VARIANT_OPTIONS = {
+    "epoch-gae": {"advantages_per_epoch": True},
+    "tanh": {"action_squash": "tanh"},
+}
+
+
 def variant_config(config, variant: str):
-  std, _, extra = variant.partition("+")
-  if extra not in ("", "epoch-gae"):
-    raise SystemExit(f"--variants: {variant!r}: unknown option {extra!r} (valid: epoch-gae)")
-  config = dataclasses.replace(config, policy_std=std, advantages_per_epoch=bool(extra))
+  """``config`` with a variant's settings: ``STD[+OPTION...]``, OPTION in VARIANT_OPTIONS."""
+  std, *options = variant.split("+")
+  changes = {"policy_std": std, "advantages_per_epoch": False, "action_squash": "clip"}
+  for option in options:
+    if option not in VARIANT_OPTIONS:
+      raise SystemExit(f"--variants: {variant!r}: unknown option {option!r} "
+                       f"(valid: {', '.join(VARIANT_OPTIONS)})")
+    changes.update(VARIANT_OPTIONS[option])
+  config = dataclasses.replace(config, **changes)
   try:
     config.validate()
   except ValueError as e:

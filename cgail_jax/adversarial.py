@@ -92,9 +92,11 @@ class Adversarial:
                             self.disc_optimizer.init(params))
 
   def _log_pi(self, ppo_state: TrainState, obs, action):
-    mean, log_std = self.ppo.actor_critic.policy.apply(
-        ppo_state.params["policy"], ppo_state.obs_stats.normalize(obs))
-    return networks.gaussian_log_prob(mean, log_std, action)
+    """log pi(action | obs) of env actions [N, act] (rollout or expert), float32 [N]: the
+    same env-space density for both batches (``networks.env_log_prob``)."""
+    policy = self.ppo.actor_critic.policy
+    mean, log_std = policy.apply(ppo_state.params["policy"], ppo_state.obs_stats.normalize(obs))
+    return networks.env_log_prob(mean, log_std, action, policy.action_squash)
 
   def _batch(self, ppo_state, obs, action, next_obs, terminal) -> Batch:
     log_pi = (self._log_pi(ppo_state, obs, action) if self.disc.algo == "airl"
@@ -147,9 +149,10 @@ class Adversarial:
       return {}
     term = gc.policy_term(hparams.alpha, hparams.ppo.entropy_cost,
                           self.config.generator_control.max_log_ratio)
-    # raw_action: pi's density is that of the unclipped sample, so E's must be too
+    # clip: pi's density is that of the unclipped sample, so E's must be too; tanh:
+    # ppo_loss hands the term env-space densities, so E's is of the same env action
     return {"policy_term": term,
-            "term_data": self.expert_density.log_prob(traj.obs, traj.raw_action)}
+            "term_data": self.expert_density.log_prob_of_sample(traj.obs, traj.raw_action)}
 
   def train_step(self, hparams: AdversarialHParams, state: AdversarialState, key,
                  expert: demos.ExpertData):

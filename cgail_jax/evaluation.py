@@ -18,12 +18,13 @@ PolicyFn = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
 
 def gaussian_policy_fn(actor_critic, policy_params, obs_stats,
                        deterministic: bool = True) -> PolicyFn:
-  """The env action of a trained Gaussian policy (its mean when ``deterministic``)."""
+  """The env action of a trained Gaussian policy (of its mean when ``deterministic``),
+  squashed as ``actor_critic.policy.action_squash`` says: clip(mean) or tanh(mean)."""
 
   def policy_fn(obs, key):
     raw, _ = acting.policy_step(actor_critic, policy_params, obs_stats, obs, key,
                                 deterministic)
-    return networks.env_action(raw)
+    return networks.env_action(raw, actor_critic.policy.action_squash)
 
   return policy_fn
 

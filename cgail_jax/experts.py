@@ -2,8 +2,9 @@
 
 An expert directory (``data/experts/<task>/``) holds ``policy/`` (orbax: the Gaussian
 policy's parameters and the observation normaliser) and ``expert.json`` (the network
-shape, solver settings, training steps and evaluation return), which is all DAgger, the
-demonstrations and the benchmarks need to query the expert later.
+shape and action squash, solver settings, training steps and evaluation return), which
+is all DAgger, the demonstrations and the benchmarks need to query the expert later. An
+expert.json without ``action_squash`` (those shipped before it existed) is a clip policy.
 """
 
 from __future__ import annotations
@@ -81,10 +82,10 @@ class Expert:
                                          self.obs_stats, deterministic)
 
   def mean_action(self, obs):
-    """The expert's action (mean, clipped) for raw observations float32 [..., obs]."""
-    mean, _ = self.actor_critic.policy.apply(self.policy_params,
-                                             self.obs_stats.normalize(obs))
-    return networks.env_action(mean)
+    """The expert's action (its mean, squashed) for raw observations float32 [..., obs]."""
+    policy = self.actor_critic.policy
+    mean, _ = policy.apply(self.policy_params, self.obs_stats.normalize(obs))
+    return networks.env_action(mean, policy.action_squash)
 
 
 def default_dir(task: str) -> Path:
@@ -100,6 +101,7 @@ def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: Runn
                          {"policy": policy_params, "obs_stats": obs_stats})
   meta = dict(info, task=task, policy_hidden=list(config.policy_hidden),
               activation=config.activation, policy_std=config.policy_std,
+              action_squash=config.action_squash,
               observation_size=int(obs_stats.mean.shape[0]))
   checkpoint.write_json(directory / EXPERT_JSON, meta)
 
@@ -112,9 +114,14 @@ def load(task: str, directory=None) -> Expert:
   if meta.get("task") != task:
     raise checkpoint.CheckpointError(
         f"{directory / EXPERT_JSON}: expert is for task {meta.get('task')!r}, not {task!r}")
+  squash = meta.get("action_squash", "clip")  # absent: written before tanh existed
+  if squash not in networks.SQUASHES:
+    raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: action_squash {squash!r} "
+                                     f"is not one of {networks.SQUASHES}")
   ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
                                   activation=meta["activation"],
-                                  std_mode=meta.get("policy_std", "vector"))
+                                  std_mode=meta.get("policy_std", "vector"),
+                                  action_squash=squash)
   template = {
       "policy": ac.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, spec.observation_size))),
       "obs_stats": RunningStats.create(spec.observation_size),

@@ -93,7 +93,8 @@ class GeneratorControlConfig:
 
 @struct.dataclass
 class ExpertDensity:
-  """E(a|s): a diagonal Gaussian fitted to the demonstrations, smoothed."""
+  """E(a|s): a diagonal Gaussian fitted to the demonstrations, smoothed, squashed as the
+  learner's policy (``policy.action_squash``; with tanh the Gaussian is of atanh(a))."""
 
   params: Any                    # GaussianPolicy variables, fitted by BC
   obs_stats: RunningStats        # the demonstrations' statistics (BC's normaliser)
@@ -108,9 +109,20 @@ class ExpertDensity:
     return mean, log_std
 
   def log_prob(self, obs, action):
-    """log E(action | obs): raw obs float32 [..., obs], actions [..., act] -> float32 [...]."""
+    """log E(action | obs): raw obs float32 [..., obs], env actions [..., act] -> float32
+    [...], the env-space density of E's squash (``networks.env_log_prob``)."""
     mean, log_std = self.mean_log_std(obs)
-    return networks.gaussian_log_prob(mean, log_std, action)
+    return networks.env_log_prob(mean, log_std, action, self.policy.action_squash)
+
+  def log_prob_of_sample(self, obs, raw_action):
+    """log E of the env action a raw Gaussian sample [..., act] becomes, float32 [...]: the
+    Gaussian's at the sample (clip, as pi's in PPO); for tanh, the env-space density of
+    tanh(raw), exactly (no clip to 1 - eps): Gaussian(raw) - ``networks.tanh_log_det``."""
+    mean, log_std = self.mean_log_std(obs)
+    log_prob = networks.gaussian_log_prob(mean, log_std, raw_action)
+    if self.policy.action_squash == "tanh":
+      log_prob = log_prob - networks.tanh_log_det(raw_action)
+    return log_prob
 
 
 def fit_expert_density(expert: demos.ExpertData, bc: BC, key, steps: int,
@@ -138,6 +150,7 @@ def fit_for_policy(config: GeneratorControlConfig, expert: demos.ExpertData,
   hidden = policy.hidden_sizes if config.policy_hidden is None else config.policy_hidden
   bc = BC.create(BCConfig(batch_size=config.batch_size, policy_hidden=tuple(hidden),
                           activation=policy.activation, policy_std=policy.std_mode,
+                          action_squash=policy.action_squash,
                           normalize_observations=normalize_observations), policy.action_size)
   density, _ = fit_expert_density(expert, bc, jax.random.PRNGKey(config.seed),
                                   config.fit_steps, BCHParams(learning_rate=config.learning_rate),

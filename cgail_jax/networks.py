@@ -3,10 +3,23 @@
 The policy is a diagonal Gaussian whose mean is an MLP of the normalised observation. Its
 standard deviation is either a state-independent learned vector (``std_mode="vector"``, as
 in imitation/SB3) or a second head of the same MLP, ``softplus(x) + min_std``
-(``std_mode="softplus"``, brax's PPO parametrisation, without brax's tanh squashing).
-Sampled actions are clipped to the action box [-1, 1] before they reach the environment;
-the log-probability is that of the unclipped sample, so PPO's ratio is exact, and BC fits
-the same density to the (clipped) expert actions.
+(``std_mode="softplus"``, brax's PPO parametrisation).
+
+How a Gaussian sample x (the "raw" action) becomes the action the environment executes is
+``action_squash`` (``SQUASHES``):
+
+* ``"clip"`` (the default): a = clip(x, -1, 1). The log-probability is that of the
+  unclipped sample, so PPO's ratio is exact, and BC fits the same Gaussian density to the
+  (clipped) expert actions; the env-space density of an action is the Gaussian's at it.
+* ``"tanh"`` (brax's PPO): a = tanh(x). PPO's ratio is still taken on x (the Jacobian of
+  tanh cancels in it); the density of an env action is the change of variables
+  log p(a) = log N(atanh a; mean, std) - sum log(1 - a^2) (``env_log_prob``), and the
+  entropy adds E[sum log(1 - tanh(x)^2)], estimated at a reparameterised sample
+  (``policy_entropy``), which pulls |mean| back into tanh's linear range. The deterministic
+  action is tanh(mean). BC fits the Gaussian to atanh of the clipped expert action.
+
+The squash is a static field of ``GaussianPolicy``; the module's output, (mean, log_std),
+is the same either way, so parameters do not depend on it.
 """
 
 from __future__ import annotations
@@ -42,10 +55,24 @@ class MLP(nn.Module):
 
 
 STD_MODES = ("vector", "softplus")
+SQUASHES = ("clip", "tanh")
+TANH_EPS = 1e-6
+"""Env actions are clipped to [-1 + eps, 1 - eps] before ``atanh`` in the tanh density:
+demonstrations from a clip policy can be exactly +-1 (atanh(1 - 1e-6) = 7.25)."""
+
+
+def check_squash(action_squash: str) -> None:
+  """Raises ValueError unless ``action_squash`` is one of ``SQUASHES``."""
+  if action_squash not in SQUASHES:
+    raise ValueError(f"action_squash must be one of {SQUASHES}, got {action_squash!r}")
 
 
 class GaussianPolicy(nn.Module):
-  """Returns (mean, log_std), each float32 [..., action_size]."""
+  """Returns (mean, log_std), each float32 [..., action_size].
+
+  ``action_squash`` does not enter the module's computation: it says how its samples map
+  to env actions (``env_action``, ``env_log_prob``, ``policy_entropy`` read it from here).
+  """
 
   action_size: int
   hidden_sizes: Sequence[int] = (256, 256)
@@ -53,9 +80,11 @@ class GaussianPolicy(nn.Module):
   init_log_std: float = -0.5
   std_mode: str = "vector"
   min_std: float = 1e-3
+  action_squash: str = "clip"
 
   @nn.compact
   def __call__(self, obs):
+    check_squash(self.action_squash)
     if self.std_mode == "softplus":
       out = MLP(self.hidden_sizes, 2 * self.action_size, self.activation,
                 out_scale=0.01)(obs)
@@ -96,9 +125,66 @@ def sample_action(key, mean, log_std):
   return mean + jnp.exp(log_std) * jax.random.normal(key, mean.shape, mean.dtype)
 
 
-def env_action(raw_action):
-  """The action the environment executes: the raw sample clipped to [-1, 1]."""
+def env_action(raw_action, action_squash: str = "clip"):
+  """The action the environment executes, float32 [..., act]: the raw sample clipped to
+  [-1, 1] ("clip"; also how expert labels are put into the box) or tanh of it ("tanh")."""
+  if action_squash == "tanh":
+    return jnp.tanh(raw_action)
+  check_squash(action_squash)
   return jnp.clip(raw_action, -1.0, 1.0)
+
+
+def tanh_log_det(raw_action):
+  """sum log(1 - tanh(x)^2) over the last axis, float32 [...]: log |d tanh(x) / dx|.
+
+  Stable for large |x| as 2 (log 2 - x - softplus(-2x)), where 1 - tanh(x)^2 underflows.
+  """
+  x = raw_action
+  return jnp.sum(2.0 * (math.log(2.0) - x - jax.nn.softplus(-2.0 * x)), axis=-1)
+
+
+def env_log_prob(mean, log_std, action, action_squash: str = "clip"):
+  """log-density of env-space actions float32 [..., act] under the policy; float32 [...].
+
+  "clip": the Gaussian's density at ``action`` (the convention the clip policy has always
+  used: clipping puts mass on the box's faces, which has no density). "tanh": the change of
+  variables, a clipped to [-1 + TANH_EPS, 1 - TANH_EPS] first,
+    log N(atanh a; mean, std) - sum log(1 - a^2),
+  exact inside that interval; an action on the boundary scores as if at +-(1 - TANH_EPS).
+  """
+  if action_squash != "tanh":
+    check_squash(action_squash)
+    return gaussian_log_prob(mean, log_std, action)
+  a = jnp.clip(action, -1.0 + TANH_EPS, 1.0 - TANH_EPS)
+  # 1 - a^2 = (1 - a)(1 + a): log1p keeps its relative precision next to +-1.
+  log_det = jnp.sum(jnp.log1p(-a) + jnp.log1p(a), axis=-1)
+  return gaussian_log_prob(mean, log_std, jnp.arctanh(a)) - log_det
+
+
+def raw_target(action, action_squash: str = "clip"):
+  """The raw (pre-squash) action an env action float32 [..., act] comes from: the action
+  clipped to [-1, 1] ("clip", BC's target), atanh of it clipped to [-1 + TANH_EPS,
+  1 - TANH_EPS] ("tanh")."""
+  if action_squash == "tanh":
+    return jnp.arctanh(jnp.clip(action, -1.0 + TANH_EPS, 1.0 - TANH_EPS))
+  return env_action(action, action_squash)
+
+
+def policy_entropy(mean, log_std, noise=None, action_squash: str = "clip"):
+  """Entropy of the env-action distribution, summed over the last axis; float32 [...].
+
+  "clip": the Gaussian's (``gaussian_entropy``; ``mean`` and ``noise`` unused). "tanh": the
+  Gaussian's plus E[sum log(1 - tanh(x)^2)], estimated at one reparameterised sample
+  x = mean + std * noise per row, so gradients reach mean and log_std (brax's estimate).
+  ``noise``: standard normal float32 [..., act], fresh for every loss evaluation.
+  """
+  if action_squash != "tanh":
+    check_squash(action_squash)
+    return gaussian_entropy(log_std)
+  if noise is None:
+    raise ValueError("the tanh policy's entropy needs standard normal noise "
+                     "shaped like the mean")
+  return gaussian_entropy(log_std) + tanh_log_det(mean + jnp.exp(log_std) * noise)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -120,9 +206,11 @@ class ActorCritic:
 def make_actor_critic(action_size: int,
                       policy_hidden: Sequence[int] = (256, 256),
                       value_hidden: Sequence[int] = (256, 256),
-                      activation: str = "swish", std_mode: str = "vector") -> ActorCritic:
+                      activation: str = "swish", std_mode: str = "vector",
+                      action_squash: str = "clip") -> ActorCritic:
+  check_squash(action_squash)
   return ActorCritic(
       policy=GaussianPolicy(action_size, tuple(policy_hidden), activation,
-                            std_mode=std_mode),
+                            std_mode=std_mode, action_squash=action_squash),
       value=ValueNetwork(tuple(value_hidden), activation),
   )

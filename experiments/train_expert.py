@@ -42,6 +42,9 @@ class Args:
   policy_std: str | None = None
   """Policy std parametrisation: vector (state-independent) or softplus (a head of the
   policy MLP, as brax's PPO); default: the recipe's."""
+  action_squash: str | None = None
+  """How Gaussian samples become actions: clip (to [-1, 1]) or tanh (brax's PPO, with the
+  tanh Jacobian in the entropy); default: the recipe's. Saved in expert.json."""
   out: Path | None = None
   """Run directory (default runs/experts/<env>-s<seed>-<time>)."""
   resume: Path | None = None
@@ -62,6 +65,8 @@ def build(args: Args):
     config = dataclasses.replace(config, num_envs=args.num_envs)
   if args.policy_std is not None:
     config = dataclasses.replace(config, policy_std=args.policy_std)
+  if args.action_squash is not None:
+    config = dataclasses.replace(config, action_squash=args.action_squash)
   config.validate()
   overrides = {k: getattr(args, k) for k in
                ("learning_rate", "entropy_cost", "discount", "reward_scale")

@@ -11,7 +11,7 @@ from cgail_jax.ppo import PPOHParams, ppo_loss
 
 def fake_actor_critic():
   """Mean = params["mu"] everywhere, log std = params["log_std"], V = params["v"]."""
-  policy = SimpleNamespace(apply=lambda p, obs: (
+  policy = SimpleNamespace(action_squash="clip", apply=lambda p, obs: (
       jnp.full((obs.shape[0], 1), p["mu"]), jnp.full((obs.shape[0], 1), p["log_std"])))
   value = SimpleNamespace(apply=lambda p, obs: jnp.full((obs.shape[0],), p["v"]))
   return SimpleNamespace(policy=policy, value=value)

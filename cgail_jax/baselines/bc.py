@@ -10,8 +10,13 @@ The objective on a minibatch (to be minimised, as in ``imitation``'s BC) is
 
   mean_i[-log pi(a_i | s_i)] - entropy_weight * H[pi] + l2_weight * sum_kernels ||W||^2
 
-with ``a_i`` the expert action clipped to the action box [-1, 1]. The scalars live in
-``BCHParams`` and are traced, so ``jax.vmap`` sweeps them (and seeds) in one program.
+with ``a_i`` the expert action clipped to the action box [-1, 1]. With the tanh policy
+(``action_squash="tanh"``) the Gaussian's NLL is taken at atanh(a_i) (a_i clipped to
+[-1 + eps, 1 - eps], ``networks.raw_target``): the env-space NLL differs from it by
+sum log(1 - a_i^2), which does not depend on the parameters, so both have the same
+minimiser and gradient; H is the Gaussian's in either case (a regulariser of its std).
+The scalars live in ``BCHParams`` and are traced, so ``jax.vmap`` sweeps them (and seeds)
+in one program.
 """
 
 from __future__ import annotations
@@ -45,6 +50,8 @@ class BCConfig:
   """Name of a ``flax.linen`` activation."""
   policy_std: str = PPOConfig.policy_std
   """The policy's std parametrisation (``networks.STD_MODES``), as PPO's."""
+  action_squash: str = PPOConfig.action_squash
+  """How the policy's samples become env actions (``networks.SQUASHES``), as PPO's."""
   normalize_observations: bool = True
   """Normalise observations by the demonstrations' mean and std (else leave them raw)."""
 
@@ -53,6 +60,7 @@ class BCConfig:
     """The BC config whose policy network is ``ppo_config``'s (for a warm start)."""
     kwargs = dict(policy_hidden=tuple(ppo_config.policy_hidden),
                   activation=ppo_config.activation, policy_std=ppo_config.policy_std,
+                  action_squash=ppo_config.action_squash,
                   normalize_observations=ppo_config.normalize_observations)
     return cls(**{**kwargs, **overrides})
 
@@ -64,6 +72,7 @@ class BCConfig:
     if self.policy_std not in networks.STD_MODES:
       raise ValueError(f"policy_std must be one of {networks.STD_MODES}, "
                        f"got {self.policy_std!r}")
+    networks.check_squash(self.action_squash)
     if not callable(getattr(nn, self.activation, None)):
       raise ValueError(f"activation {self.activation!r} is not a flax.linen activation "
                        "(e.g. 'swish', 'tanh', 'relu')")
@@ -111,11 +120,14 @@ def bc_loss(params, policy: networks.GaussianPolicy, obs, action, hparams: BCHPa
     hparams: ``BCHParams`` (entropy_weight, l2_weight used here).
 
   Returns:
-    (loss, metrics) with metrics keyed ``bc/...``.
+    (loss, metrics) with metrics keyed ``bc/...``; with tanh ``bc/nll`` is the Gaussian's
+    at atanh(a), without the constant Jacobian term (module docstring).
   """
   mean, log_std = policy.apply(params, obs)
-  target = networks.env_action(action)
-  nll = -jnp.mean(networks.gaussian_log_prob(mean, log_std, target))
+  squash = policy.action_squash
+  target = networks.env_action(action)  # the expert's action, put into the box
+  raw = networks.raw_target(action, squash)
+  nll = -jnp.mean(networks.gaussian_log_prob(mean, log_std, raw))
   entropy = jnp.mean(networks.gaussian_entropy(log_std))
   l2 = kernel_l2(params)
   loss = nll - hparams.entropy_weight * entropy + hparams.l2_weight * l2
@@ -124,7 +136,8 @@ def bc_loss(params, policy: networks.GaussianPolicy, obs, action, hparams: BCHPa
       "bc/nll": nll,
       "bc/entropy": entropy,
       "bc/l2": l2,
-      "bc/mse": jnp.mean(jnp.sum((networks.env_action(mean) - target) ** 2, axis=-1)),
+      "bc/mse": jnp.mean(jnp.sum((networks.env_action(mean, squash) - target) ** 2,
+                                 axis=-1)),
       "bc/std": jnp.mean(jnp.exp(log_std)),
   }
   return loss, metrics
@@ -149,7 +162,8 @@ class BC:
     config.validate()
     ac = networks.make_actor_critic(action_size, tuple(config.policy_hidden),
                                     activation=config.activation,
-                                    std_mode=config.policy_std)
+                                    std_mode=config.policy_std,
+                                    action_squash=config.action_squash)
     return cls(config, ac)
 
   @property
@@ -200,7 +214,7 @@ class BC:
   def mean_action(self, state: BCState, obs):
     """The learner's deterministic env action for raw obs float32 [..., obs] -> [..., act]."""
     mean, _ = self.policy.apply(state.params, state.obs_stats.normalize(obs))
-    return networks.env_action(mean)
+    return networks.env_action(mean, self.policy.action_squash)
 
   def policy_fn(self, state: BCState, deterministic: bool = True) -> evaluation.PolicyFn:
     """``policy_fn(obs [B, obs], key) -> env action [B, act]`` for ``evaluation``."""

@@ -158,6 +158,7 @@ class DAgger:
       raise ValueError(f"demonstrations have obs_size {obs_size}, the env "
                        f"{env_state.obs.shape[-1]}: demos of another task?")
     buffer = Buffer.create(cfg.capacity, obs_size, expert_data.action.shape[-1])
+    # labels are env actions: clipped into the box, whatever the learner's squash
     buffer = buffer.add(expert_data.obs, networks.env_action(expert_data.action))
     return DAggerState(bc=self.bc.init(k_bc, expert_data), buffer=buffer,
                        env_state=env_state, round=jnp.zeros((), jnp.int32))
@@ -182,7 +183,7 @@ class DAgger:
       raw, _ = acting.policy_step(self.bc.actor_critic, bc_state.params,
                                   bc_state.obs_stats, obs, k_act,
                                   deterministic=not self.config.stochastic_learner)
-      learner = networks.env_action(raw)
+      learner = networks.env_action(raw, self.bc.policy.action_squash)
       use_expert = jax.random.bernoulli(k_mix, beta, (obs.shape[0],))
       next_state = self.env.step(env_state, jnp.where(use_expert[:, None], label, learner))
       done = next_state.done

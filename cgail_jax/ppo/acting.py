@@ -16,7 +16,8 @@ def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
                 deterministic: bool = False):
   """Actions for raw observations float32 [B, obs_size].
 
-  Returns (raw_action, log_prob): float32 [B, act_size] and [B]. With ``deterministic``
+  Returns (raw_action, log_prob): float32 [B, act_size] and [B], the Gaussian sample
+  (before ``networks.env_action``) and its Gaussian log-density. With ``deterministic``
   the raw action is the mean.
   """
   mean, log_std = actor_critic.policy.apply(policy_params, obs_stats.normalize(obs))
@@ -40,7 +41,7 @@ def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: 
   def step(carry, step_key):
     state = carry
     raw, log_prob = policy_step(actor_critic, policy_params, obs_stats, state.obs, step_key)
-    action = networks.env_action(raw)
+    action = networks.env_action(raw, actor_critic.policy.action_squash)
     next_state = env.step(state, action)
     truncation = next_state.info["truncation"]
     done = next_state.done

@@ -36,19 +36,25 @@ def gae(rewards, values, next_values, termination, done, discount, gae_lambda):
 
 
 def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, targets,
-             hparams, policy_term=None, term_data=None):
+             hparams, policy_term=None, term_data=None, entropy_noise=None):
   """The PPO objective on one minibatch, to be minimised.
 
   Args:
     params: {"policy", "value"} parameters.
     actor_critic: ``networks.ActorCritic``.
     obs: normalised observations float32 [N, obs_size].
-    raw_action, old_log_prob: from the acting policy, [N, act_size] and [N].
+    raw_action, old_log_prob: from the acting policy, [N, act_size] and [N]: the Gaussian
+      sample before the squash and its log-density (the ratio is on it: with tanh, the
+      Jacobian cancels).
     advantages, targets: float32 [N].
     hparams: ``PPOHParams`` (clip_eps, value_cost, entropy_cost used here).
     policy_term: optional ``(log_prob [N], old_log_prob [N], term_data) -> (loss, metrics)``
       added to the loss (the generator's controller); None leaves the loss as it was.
+      With tanh it gets the env-space log-densities (the raw ones less
+      ``networks.tanh_log_det(raw_action)``), as the entropy is the env action's.
     term_data: its per-sample inputs, leaves [N, ...].
+    entropy_noise: standard normal float32 [N, act_size], fresh per minibatch: the
+      reparameterised sample of the tanh policy's entropy estimate. Unused by "clip".
 
   Returns:
     (loss, metrics) with metrics keyed ``ppo/...``.
@@ -60,7 +66,8 @@ def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, ta
   policy_loss = -jnp.mean(jnp.minimum(ratio * advantages, clipped * advantages))
   values = actor_critic.value.apply(params["value"], obs)
   value_loss = 0.5 * jnp.mean((values - targets) ** 2)
-  entropy = jnp.mean(networks.gaussian_entropy(log_std))
+  squash = actor_critic.policy.action_squash
+  entropy = jnp.mean(networks.policy_entropy(mean, log_std, entropy_noise, squash))
   loss = policy_loss + hparams.value_cost * value_loss - hparams.entropy_cost * entropy
   metrics = {
       "ppo/policy_loss": policy_loss,
@@ -70,7 +77,11 @@ def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, ta
       "ppo/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > hparams.clip_eps),
   }
   if policy_term is not None:
-    term, term_metrics = policy_term(log_prob, old_log_prob, term_data)
+    if squash == "tanh":
+      log_det = networks.tanh_log_det(raw_action)
+      term, term_metrics = policy_term(log_prob - log_det, old_log_prob - log_det, term_data)
+    else:
+      term, term_metrics = policy_term(log_prob, old_log_prob, term_data)
     loss = loss + term
     metrics.update(term_metrics)
   return loss, metrics

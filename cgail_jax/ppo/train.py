@@ -45,7 +45,7 @@ class PPO:
     config.validate()
     ac = networks.make_actor_critic(action_size, config.policy_hidden,
                                     config.value_hidden, config.activation,
-                                    config.policy_std)
+                                    config.policy_std, config.action_squash)
     return cls(config, env, ac)
 
   @property
@@ -128,9 +128,15 @@ class PPO:
     def epoch(carry, epoch_key):
       # Without advantages_per_epoch every epoch uses ``data``'s, from the initial values.
       epoch_data = with_advantages(carry[0]) if cfg.advantages_per_epoch else data
+      if cfg.action_squash == "tanh":  # clip: the key is the permutation's alone, as before
+        epoch_key, k_noise = jax.random.split(epoch_key)
       perm = jax.random.permutation(epoch_key, num)
       shuffled = jax.tree.map(
           lambda x: x[perm].reshape((cfg.num_minibatches, -1) + x.shape[1:]), epoch_data)
+      if cfg.action_squash == "tanh":
+        # the entropy's reparameterised sample: fresh noise for every minibatch row
+        raw = shuffled["raw_action"]
+        shuffled["entropy_noise"] = jax.random.normal(k_noise, raw.shape, raw.dtype)
       return jax.lax.scan(minibatch_update, carry, shuffled)
 
     (params, opt_state), metrics = jax.lax.scan(

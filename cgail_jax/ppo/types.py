@@ -8,6 +8,7 @@ from typing import Any, NamedTuple, Sequence
 import jax.numpy as jnp
 from flax import struct
 
+from cgail_jax import networks
 from cgail_jax.normalization import RunningStats
 
 
@@ -31,6 +32,9 @@ class PPOConfig:
   activation: str = "swish"
   policy_std: str = "vector"
   """How the policy's std is parametrised: ``networks.STD_MODES``."""
+  action_squash: str = "clip"
+  """How a Gaussian sample becomes an env action: "clip" to [-1, 1], or "tanh" (brax's,
+  with the tanh log-det-Jacobian in the entropy): ``networks.SQUASHES``."""
   advantages_per_epoch: bool = False
   """Recompute GAE and value targets with the current value network before every epoch
   (brax recomputes them per minibatch); False: once per iteration, before the epochs."""
@@ -49,6 +53,7 @@ class PPOConfig:
           f"num_minibatches = {self.num_minibatches}")
     if self.policy_std not in ("vector", "softplus"):
       raise ValueError(f"policy_std must be 'vector' or 'softplus', got {self.policy_std!r}")
+    networks.check_squash(self.action_squash)
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
                  "num_epochs"):
       if getattr(self, name) < 1:
@@ -77,7 +82,7 @@ class Transition(NamedTuple):
 
   obs: jnp.ndarray          # float32 [..., obs_size], raw (unnormalised)
   raw_action: jnp.ndarray   # float32 [..., act_size], the Gaussian sample
-  action: jnp.ndarray       # float32 [..., act_size], clipped: what the env executed
+  action: jnp.ndarray       # float32 [..., act_size], squashed: what the env executed
   log_prob: jnp.ndarray     # float32 [...], of raw_action under the acting policy
   reward: jnp.ndarray       # float32 [...], the environment's reward
   next_obs: jnp.ndarray     # float32 [..., obs_size], before any automatic reset
