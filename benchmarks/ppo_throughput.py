@@ -35,7 +35,7 @@ class Args:
   chunks: int = 5
   raw_steps: int = 500
   eval_episodes: int = 128
-  variants: tuple[str, ...] = ("vector", "softplus")
+  variants: tuple[str, ...] = ("vector", "softplus+epoch-gae")
   """Our PPO variants, each a row: STD (vector or softplus, see cgail_jax/networks.py),
   then any of +tanh (tanh-squashed actions, brax's; default: clipped) and +epoch-gae
   (advantages recomputed before every epoch), e.g. softplus+tanh+epoch-gae."""

@@ -36,8 +36,14 @@ class ExpertRecipe:
 # Ant: brax's published MJX Ant PPO settings (4096 envs, unroll 5, batch 2048 x 32
 # minibatches, 4 updates, discount 0.97, reward scaling 10, entropy 1e-2). The others
 # use longer unrolls and a smaller entropy bonus, as brax's HalfCheetah/Hopper settings do.
+# The MJX tasks' policy: std as a softplus head (brax's) and advantages recomputed before
+# every epoch. With the state-independent std and once-per-iteration advantages, Ant's
+# return collapsed early (CPU, 256 envs: 685 -> 76 by 0.6M steps, 465 at 2M; this setting
+# 1129 at 2M, never below 638; benchmarks/results/ppo_variants_ant-2026-12-14-cpu.md), and
+# on one H200 at 4096 envs it reached 1259 at 31M steps against brax's 3325.
+_POLICY = dict(policy_std="softplus", advantages_per_epoch=True)
 _LOCOMOTION = PPOConfig(num_envs=4096, unroll_length=20, num_unrolls=4,
-                        num_minibatches=32, num_epochs=8)
+                        num_minibatches=32, num_epochs=8, **_POLICY)
 RECIPES: dict[str, ExpertRecipe] = {
     "pointmass": ExpertRecipe(
         PPOConfig(num_envs=64, unroll_length=10, num_unrolls=2, num_minibatches=4,
@@ -45,7 +51,7 @@ RECIPES: dict[str, ExpertRecipe] = {
         PPOHParams(learning_rate=1e-3, entropy_cost=1e-3, discount=0.95), 200_000),
     "ant": ExpertRecipe(
         PPOConfig(num_envs=4096, unroll_length=5, num_unrolls=16, num_minibatches=32,
-                  num_epochs=4),
+                  num_epochs=4, **_POLICY),
         PPOHParams(learning_rate=3e-4, entropy_cost=1e-2, discount=0.97, reward_scale=10.0),
         50_000_000),
     "halfcheetah": ExpertRecipe(
