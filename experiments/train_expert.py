@@ -95,6 +95,13 @@ def main(args: Args) -> None:
   if args.save_expert is not None and args.save_expert.exists() and not args.force:
     raise FileExistsError(f"{args.save_expert}: expert directory exists (pass --force)")
   config, hparams, iters = build(args)
+  if args.resume is not None and "ppo_config" in saved:
+    # The network the run was started with, even if the recipe has changed since (fields
+    # added later take their defaults, which are what older runs used).
+    fields = {k: tuple(v) if isinstance(v, list) else v
+              for k, v in saved["ppo_config"].items()}
+    config = PPOConfig(**fields)
+    iters = saved.get("iterations_per_chunk", iters)
   if args.resume is None:
     out = args.out or Path("runs/experts") / f"{args.env}-s{args.seed}-{cli.timestamp()}"
     record = {"args": {k: (str(v) if isinstance(v, Path) else v)
