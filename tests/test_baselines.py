@@ -14,6 +14,8 @@ from cgail_jax.baselines import (BC, BCConfig, BCHParams, Buffer, DAgger, DAgger
 from cgail_jax.envs.probe import PointMass
 from cgail_jax.ppo import PPO, PPOConfig, acting
 
+from conftest import linear_bc_coefficients
+
 
 def _expert_data(obs, action, next_obs=None):
   n = obs.shape[0]
@@ -80,13 +82,8 @@ def test_bc_recovers_linear_gaussian_expert():
     hp = BCHParams(learning_rate=lr, entropy_weight=0.0, l2_weight=0.0).as_arrays()
     state, metrics = train(hp, state, jax.random.PRNGKey(1 + i), data, num_steps=1500)
 
-  # mean = ((x - mu) / s) @ K + c  =>  W = (K / s[:, None]).T, b = c - (mu / s) @ K
   p = state.params["params"]
-  kernel = np.asarray(p["MLP_0"]["Dense_0"]["kernel"], np.float64)
-  bias = np.asarray(p["MLP_0"]["Dense_0"]["bias"], np.float64)
-  mu = np.asarray(state.obs_stats.mean, np.float64)
-  s = np.sqrt(np.asarray(state.obs_stats.var, np.float64) + 1e-8)
-  w_bc, b_bc = (kernel / s[:, None]).T, bias - (mu / s) @ kernel
+  w_bc, b_bc = linear_bc_coefficients(state)
   std_bc = np.exp(np.asarray(p["log_std"], np.float64))
 
   design = np.concatenate([x, np.ones((len(x), 1))], axis=1)

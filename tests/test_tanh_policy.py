@@ -22,6 +22,8 @@ from cgail_jax.envs.probe import PointMass
 from cgail_jax.normalization import RunningStats
 from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, ppo_loss, scan_steps
 
+from conftest import linear_bc_coefficients
+
 
 def squashed_density(a, mean, std):
   """p(a) of a = tanh(x), x ~ N(mean, std^2), in float64 numpy: the reference."""
@@ -252,11 +254,7 @@ def test_bc_recovers_a_tanh_gaussian_expert():
     state, _ = train(hp, state, jax.random.PRNGKey(1 + i), data, num_steps=600)
 
   p = state.params["params"]
-  kernel = np.asarray(p["MLP_0"]["Dense_0"]["kernel"], np.float64)
-  bias = np.asarray(p["MLP_0"]["Dense_0"]["bias"], np.float64)
-  mu = np.asarray(state.obs_stats.mean, np.float64)
-  s = np.sqrt(np.asarray(state.obs_stats.var, np.float64) + 1e-8)
-  w_bc, b_bc = (kernel / s[:, None]).T, bias - (mu / s) @ kernel
+  w_bc, b_bc = linear_bc_coefficients(state)
   np.testing.assert_allclose(w_bc, w, atol=3e-2)
   np.testing.assert_allclose(b_bc, b, atol=3e-2)
   np.testing.assert_allclose(np.exp(np.asarray(p["log_std"])), sigma, rtol=0.1)
