@@ -61,6 +61,12 @@ TANH_EPS = 1e-6
 demonstrations from a clip policy can be exactly +-1 (atanh(1 - 1e-6) = 7.25)."""
 
 
+def check_std_mode(std_mode: str, name: str = "std_mode") -> None:
+  """Raises ValueError (naming the option ``name``) unless ``std_mode`` is in STD_MODES."""
+  if std_mode not in STD_MODES:
+    raise ValueError(f"{name} must be one of {STD_MODES}, got {std_mode!r}")
+
+
 def check_squash(action_squash: str) -> None:
   """Raises ValueError unless ``action_squash`` is one of ``SQUASHES``."""
   if action_squash not in SQUASHES:
@@ -85,13 +91,12 @@ class GaussianPolicy(nn.Module):
   @nn.compact
   def __call__(self, obs):
     check_squash(self.action_squash)
+    check_std_mode(self.std_mode)
     if self.std_mode == "softplus":
       out = MLP(self.hidden_sizes, 2 * self.action_size, self.activation,
                 out_scale=0.01)(obs)
       mean, pre_std = jnp.split(out, 2, axis=-1)
       return mean, jnp.log(jax.nn.softplus(pre_std) + self.min_std)
-    if self.std_mode != "vector":
-      raise ValueError(f"std_mode must be one of {STD_MODES}, got {self.std_mode!r}")
     mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01)(obs)
     log_std = self.param(
         "log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))

@@ -69,9 +69,7 @@ class BCConfig:
       raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
     if any(int(h) < 1 for h in self.policy_hidden):
       raise ValueError(f"policy_hidden sizes must be >= 1, got {tuple(self.policy_hidden)}")
-    if self.policy_std not in networks.STD_MODES:
-      raise ValueError(f"policy_std must be one of {networks.STD_MODES}, "
-                       f"got {self.policy_std!r}")
+    networks.check_std_mode(self.policy_std, "policy_std")
     networks.check_squash(self.action_squash)
     if not callable(getattr(nn, self.activation, None)):
       raise ValueError(f"activation {self.activation!r} is not a flax.linen activation "

@@ -51,8 +51,7 @@ class PPOConfig:
       raise ValueError(
           f"num_unrolls * num_envs = {segments} is not divisible by "
           f"num_minibatches = {self.num_minibatches}")
-    if self.policy_std not in ("vector", "softplus"):
-      raise ValueError(f"policy_std must be 'vector' or 'softplus', got {self.policy_std!r}")
+    networks.check_std_mode(self.policy_std, "policy_std")
     networks.check_squash(self.action_squash)
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
                  "num_epochs"):
