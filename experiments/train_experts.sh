@@ -5,6 +5,7 @@
 # GPU, so each gets a part of it), the expert to data/experts/<task>, then
 # experiments/make_demos.py. Logs go to OUT_DIR/<task>-{train,demos}.log. An existing
 # data/experts/<task> or data/demos/<task>.npz is refused (FORCE=1 replaces them).
+# TOTAL_STEPS=N overrides the recipes' step budgets (e.g. to let SECONDS be the limit).
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/train_experts.sh SECONDS OUT_DIR TASK [TASK ...]" >&2; exit 2
@@ -18,15 +19,21 @@ if [ "${FORCE:-0}" != 1 ]; then
     done
   done
 fi
-force=()
+force=() steps=()
 [ "${FORCE:-0}" = 1 ] && force=(--force)
+if [ -n "${TOTAL_STEPS:-}" ]; then
+  case $TOTAL_STEPS in
+    *[!0-9]*|0) echo "error: TOTAL_STEPS must be a positive integer, got '$TOTAL_STEPS'" >&2; exit 2;;
+  esac
+  steps=(--total-steps "$TOTAL_STEPS")
+fi
 stamp=$(date +%Y%m%d-%H%M%S)
 mkdir -p "$out"
 pids=()
 export XLA_PYTHON_CLIENT_PREALLOCATE=false  # several processes share the card's memory
 for task in "$@"; do
   timeout $((seconds + 150)) python3 experiments/train_expert.py --env "$task" --chunks 20 \
-    --eval-episodes 64 --max-seconds "$seconds" --out "runs/$task-expert-$stamp" "${force[@]}" \
+    --eval-episodes 64 --max-seconds "$seconds" --out "runs/$task-expert-$stamp" "${force[@]}" "${steps[@]}" \
     --save-expert "data/experts/$task" >"$out/$task-train.log" 2>&1 &
   pids+=($!)
 done
