@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -36,8 +37,14 @@ def timestamp() -> str:
 
 
 def git_commit() -> str:
-  """The checkout's commit (with ``-dirty`` if it has changes), or ``unknown``."""
+  """The checkout's commit (with ``-dirty`` if it has changes), or ``unknown``.
+
+  A copy of the tree without ``.git`` (e.g. shipped to a GPU machine) takes the commit from
+  the environment variable ``CGAIL_GIT_COMMIT``, set by whoever made the copy.
+  """
   root = Path(__file__).resolve().parent.parent
+  if not (root / ".git").exists() and os.environ.get("CGAIL_GIT_COMMIT"):
+    return os.environ["CGAIL_GIT_COMMIT"]
   try:
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                           text=True, check=True).stdout.strip()
