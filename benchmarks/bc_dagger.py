@@ -1,0 +1,96 @@
+"""BC and DAgger per task: wall time and normalised score over seeds, one table.
+
+Each task runs ``cgail_jax.reproduce`` with ``--methods bc dagger`` (so the budgets, the
+policy network and the evaluation are exactly those of Table 1), into a scratch results
+tree under ``runs/bench_bc_dagger/``; the table takes the seeds' final evaluations from it.
+
+  python benchmarks/bc_dagger.py                                    # GPU: the five tasks
+  python benchmarks/bc_dagger.py --tasks pointmass --seeds 2 --bc-steps 200 \
+      --dagger-steps 4000 --eval-episodes 4 --no-save                # CPU smoke
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import tyro
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+from cgail_jax import cli, envs, reproduce  # noqa: E402
+
+PAPER_TASKS = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d")
+
+
+@dataclasses.dataclass
+class Args:
+  tasks: tuple[str, ...] = PAPER_TASKS
+  seeds: int = 5
+  bc_steps: int | None = None
+  """BC gradient steps per run (None: the runner's, as in Table 1)."""
+  dagger_steps: int | None = None
+  """DAgger env steps per run (None: the runner's)."""
+  eval_episodes: int = reproduce.Args.eval_episodes
+  scratch: Path = Path("runs/bench_bc_dagger")
+  """Where the per-task results and run directories go (replaced on each run)."""
+  save: bool = True
+
+
+def read_json(path: Path) -> dict:
+  return json.loads(path.read_text())
+
+
+def row(task: str, name: str, data: dict, run: dict) -> list[str]:
+  scores = np.asarray(data["normalized_scores"])
+  returns = np.asarray(data["returns"])
+  program = run["programs"][data["program"]]
+  return [task, data["label"], f"{data['steps_per_run']:,} {data['steps_unit']}",
+          f"{returns.mean():.0f} ± {returns.std():.0f}",
+          f"{scores.mean():.2f} ± {scores.std():.2f}",
+          f"{program['run_wall_s']:.0f}", f"{program['train_wall_s']:.0f}"]
+
+
+def main(args: Args) -> None:
+  for task in args.tasks:  # every name checked before anything runs
+    envs.task_spec(task)
+  if args.seeds < 1:
+    raise ValueError("--seeds must be >= 1")
+  rows, data = [], {}
+  for task in args.tasks:
+    base = args.scratch / task
+    if base.exists():
+      shutil.rmtree(base)
+    t0 = time.perf_counter()
+    task_dir = reproduce.reproduce(reproduce.Args(
+        env=task, seeds=args.seeds, bc_steps=args.bc_steps, dagger_steps=args.dagger_steps,
+        eval_episodes=args.eval_episodes, methods=("bc", "dagger"),
+        results=base / "results", runs_dir=base / "runs"))
+    run = read_json(task_dir / "run.json")
+    data[task] = {"wall_s": time.perf_counter() - t0, "run": run, "methods": {}}
+    for name in ("bc", "dagger"):
+      method = read_json(task_dir / name / "eval.json")
+      data[task]["methods"][name] = method
+      rows.append(row(task, name, method, run))
+  table = common.markdown_table(
+      ["task", "method", "budget per run", "return (seeds)", "normalised (seeds)",
+       "wall s (program)", "wall s (training)"], rows)
+  table += (f"\n\n{args.seeds} seeds vmapped in one program per method; normalised = "
+            "(return - random) / (expert - random) from the demo sidecar; mean ± std over "
+            "seeds. Program wall time includes demo loading, the expert, compilation and "
+            "the evaluations.")
+  print(table)
+  if args.save:
+    path = common.save_results("bc_dagger", "BC and DAgger per task", table + "\n", data,
+                               "python " + " ".join(sys.argv))
+    print(f"saved {path}")
+
+
+if __name__ == "__main__":
+  sys.exit(cli.guarded(lambda: main(tyro.cli(Args, description=__doc__))))
