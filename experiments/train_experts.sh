@@ -5,7 +5,8 @@
 # GPU, so each gets a part of it), the expert to data/experts/<task>, then
 # experiments/make_demos.py. Logs go to OUT_DIR/<task>-{train,demos}.log. An existing
 # data/experts/<task> or data/demos/<task>.npz is refused (FORCE=1 replaces them).
-# TOTAL_STEPS=N overrides the recipes' step budgets (e.g. to let SECONDS be the limit).
+# TOTAL_STEPS=N overrides the recipes' step budgets (e.g. to let SECONDS be the limit);
+# DEMOS=0 skips the demos (make them later, on any machine, with make_demos.py).
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/train_experts.sh SECONDS OUT_DIR TASK [TASK ...]" >&2; exit 2
@@ -40,6 +41,10 @@ done
 status=0
 for pid in "${pids[@]}"; do wait "$pid" || status=1; done
 pids=()
+if [ "${DEMOS:-1}" = 0 ]; then
+  for task in "$@"; do tail -n 4 "$out/$task-train.log"; done
+  exit $status
+fi
 for task in "$@"; do
   timeout 240 python3 experiments/make_demos.py --env "$task" "${force[@]}" \
     >"$out/$task-demos.log" 2>&1 &
