@@ -39,11 +39,11 @@ def timestamp() -> str:
 def git_commit() -> str:
   """The checkout's commit (with ``-dirty`` if it has changes), or ``unknown``.
 
-  A copy of the tree without ``.git`` (e.g. shipped to a GPU machine) takes the commit from
-  the environment variable ``CGAIL_GIT_COMMIT``, set by whoever made the copy.
+  The environment variable ``CGAIL_GIT_COMMIT``, when set, wins: a copy of the tree shipped
+  to a GPU machine has no ``.git`` or a stale one (seen there: a ``.git`` one session old).
   """
   root = Path(__file__).resolve().parent.parent
-  if not (root / ".git").exists() and os.environ.get("CGAIL_GIT_COMMIT"):
+  if os.environ.get("CGAIL_GIT_COMMIT"):
     return os.environ["CGAIL_GIT_COMMIT"]
   try:
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
