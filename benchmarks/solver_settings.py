@@ -42,7 +42,7 @@ DRIFT_LIMIT = 0.01
 
 @dataclasses.dataclass
 class Args:
-  tasks: tuple[str, ...] = ("halfcheetah", "hopper", "walker2d")
+  tasks: tuple[str, ...] = ("halfcheetah", "hopper", "swimmer", "walker2d")
   num_envs: int = 4096
   steps: int = 1000
   """Rollout length for candidate settings (the brax baseline runs drift + timing steps)."""

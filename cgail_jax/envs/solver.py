@@ -54,12 +54,14 @@ BRAX = {
 # (2026-12-13, benchmarks/results/solver_settings-2026-12-13-NVIDIA_H100_80GB_HBM3.md):
 # Hopper 2/4 at 5.7x, Walker2d 4/8 at 2.9x (the best passing one). HalfCheetah on one H200
 # (2026-12-14, ...-2026-12-14-NVIDIA_H200.md): every 4-iteration setting drifts 0.0100-0.0103
-# and 3 iterations 0.0117, so only 4/9 passes (0.0100), at 2.9x.
+# and 3 iterations 0.0117, so only 4/9 passes (0.0100), at 2.9x. Swimmer (no contacts) on
+# this project's CPU, 256 envs (2026-12-14, solver_settings_swimmer-2026-12-14-cpu.md):
+# 1/4 at 2.95x, drift 0.00008 (its GPU speed-up is not yet measured).
 TUNED = {
     "ant": BRAX["ant"],
     "halfcheetah": SolverSettings("newton", 4, 9),
     "hopper": SolverSettings("newton", 2, 4),
-    "swimmer": BRAX["swimmer"],
+    "swimmer": SolverSettings("newton", 1, 4),
     "walker2d": SolverSettings("newton", 4, 8),
 }
 
