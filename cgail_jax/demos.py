@@ -25,7 +25,6 @@ import hashlib
 import json
 import math
 import os
-import subprocess
 import tempfile
 from pathlib import Path
 from typing import NamedTuple, Sequence
@@ -35,7 +34,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from cgail_jax import envs
+from cgail_jax import cli, envs
 
 FORMAT_VERSION = 1
 MIN_RANDOM_EPISODES = 50
@@ -330,15 +329,6 @@ def load(task: str, path: str | os.PathLike | None = None,
   return ExpertData.from_trajectories(*read_trajectories(task, path, data_dir))
 
 
-def _git_commit() -> str | None:
-  try:
-    out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
-                         text=True, timeout=10)
-  except (OSError, subprocess.SubprocessError):
-    return None
-  return out.stdout.strip() if out.returncode == 0 else None
-
-
 def _stats(x: np.ndarray) -> tuple[float, float]:
   x = np.asarray(x, np.float64)
   return float(x.mean()), float(x.std())
@@ -383,7 +373,8 @@ def _sidecar(t: Trajectories, meta: dict, where: Path) -> dict:
       raise DemoError(f"{where}: meta gives {key}={given!r} but the demos give {value!r}")
     out[key] = value
   if "git_commit" not in out:
-    out["git_commit"] = _git_commit()
+    commit = cli.git_commit()
+    out["git_commit"] = None if commit == "unknown" else commit
   out["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
   out["format_version"] = FORMAT_VERSION
   out["sha256"] = checksum(t.arrays())
@@ -429,8 +420,8 @@ def save(path_npz: str | os.PathLike, trajectories: Trajectories, meta: dict,
   ``meta`` must hold ``task``, ``solver`` (a dict) and either ``random_returns`` (>= 50
   episodes) or ``random_return_mean``, ``random_return_std`` and ``num_random_episodes``;
   ``expert_return_mean``/``_std`` too when the demos have no rewards (else they are
-  computed, population std). ``git_commit`` defaults to ``git rev-parse HEAD`` (None if
-  that fails); other keys are kept. Arrays are stored as float32/bool/int64. The npz is
+  computed, population std). ``git_commit`` defaults to ``cli.git_commit()`` (None if
+  unknown); other keys are kept. Arrays are stored as float32/bool/int64. The npz is
   replaced before the sidecar, so a crash in between shows as a checksum mismatch, never
   as wrong data. Returns the sidecar dict.
   """

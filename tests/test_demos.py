@@ -421,7 +421,8 @@ def test_git_commit_is_best_effort(tmp_path):
   meta = make_meta()
   del meta["git_commit"]
   got = demos.save(tmp_path / "a.npz", make_trajectories()[0], meta)["git_commit"]
-  assert got is None or (len(got) == 40 and int(got, 16) >= 0)
+  head = got.removesuffix("-dirty") if got else got
+  assert got is None or (len(head) == 40 and int(head, 16) >= 0)
 
 
 @pytest.mark.parametrize("task", sorted(envs.TASKS))

@@ -84,3 +84,11 @@ def test_command_line_exit_code_and_help(tmp_path):
   for flag in ("--env", "--algo", "--k", "--seeds", "--preset", "--resume", "--force",
                "--init-from-bc", "--disc-updates"):
     assert flag in helped.stdout
+
+
+def test_git_commit_from_the_environment_wins(monkeypatch):
+  # A tree copied to a GPU machine has no .git or a stale one: the copier names the commit.
+  monkeypatch.setenv("CGAIL_GIT_COMMIT", "f" * 40)
+  assert cli.git_commit() == "f" * 40
+  monkeypatch.delenv("CGAIL_GIT_COMMIT")
+  assert cli.git_commit() != "f" * 40
