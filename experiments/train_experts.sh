@@ -7,6 +7,10 @@
 # data/experts/<task> or data/demos/<task>.npz is refused (FORCE=1 replaces them).
 # TOTAL_STEPS=N overrides the recipes' step budgets (e.g. to let SECONDS be the limit);
 # DEMOS=0 skips the demos (make them later, on any machine, with make_demos.py).
+# Each run directory also holds its expert (runs/<task>-expert-<time>/expert). On a machine
+# that gets a copy of the tree, bring those back, not data/experts/ (an untracked folder
+# there can be dropped by the next copy) and not the checkpoints (Ant's: 47 MB each), e.g.
+#   tar -czf experts.tgz --exclude=checkpoints runs/*-expert-* OUT_DIR
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/train_experts.sh SECONDS OUT_DIR TASK [TASK ...]" >&2; exit 2
