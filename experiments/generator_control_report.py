@@ -1,0 +1,24 @@
+"""Discriminator-only controlled GAIL (alpha = 0) against the fully controlled one (issue 8),
+5 seeds in one vmapped program, written to results/generator_control/<task>.{md,json}.
+
+  python experiments/generator_control_report.py --env hopper --alpha 0,-0.1
+  python experiments/generator_control_report.py --env pointmass --seeds 2 --total-steps 8000 \
+      --num-envs 16 --chunks 5 --density-steps 100 --results /tmp/gc --runs-dir /tmp/gc-runs
+
+cgail_jax/generator_report.py says what is measured.
+"""
+
+import shlex
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+import tyro  # noqa: E402
+
+from cgail_jax import cli, generator_report  # noqa: E402
+
+if __name__ == "__main__":
+  command = shlex.join(["python", *sys.argv])
+  sys.exit(cli.guarded(lambda: generator_report.compare(
+      tyro.cli(generator_report.Args, description=__doc__), command)))
