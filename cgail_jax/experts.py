@@ -40,7 +40,9 @@ class ExpertRecipe:
 # every epoch. With the state-independent std and once-per-iteration advantages, Ant's
 # return collapsed early (CPU, 256 envs: 685 -> 76 by 0.6M steps, 465 at 2M; this setting
 # 1129 at 2M, never below 638; benchmarks/results/ppo_variants_ant-2026-12-14-cpu.md), and
-# on one H200 at 4096 envs it reached 1259 at 31M steps against brax's 3325.
+# on one H200 at 4096 envs it reached 1259 at 31M steps against brax's 3325. This setting on
+# one H100 (expert_training_ant_swimmer-2026-12-14-NVIDIA_H100_80GB_HBM3.md): Ant 1355 at 21M
+# (old: 449, brax: 2234 at 18.7M), still climbing.
 _POLICY = dict(policy_std="softplus", advantages_per_epoch=True)
 _LOCOMOTION = PPOConfig(num_envs=4096, unroll_length=20, num_unrolls=4,
                         num_minibatches=32, num_epochs=8, **_POLICY)
