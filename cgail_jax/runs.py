@@ -151,9 +151,25 @@ def check_finite(metrics: dict[str, Any], where: str) -> None:
       raise TrainingDiverged(f"{where}: {name} is not finite (NaN or inf)")
 
 
+# Per-step means over a count: over a chunk each is weighted by its count, so steps in which
+# no episode ended (value 0, count 0) do not pull the chunk's mean return down.
+COUNT_WEIGHTED = {"env/episode_return": "env/episodes"}
+
+
 def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[str, float]:
-  """Device metrics (any shape) to host floats, reduced over chunk steps."""
-  return {k: float(reduce(np.asarray(v))) for k, v in jax.device_get(metrics).items()}
+  """Device metrics (any shape) to host floats, reduced over chunk steps (and runs).
+
+  A metric of ``COUNT_WEIGHTED`` present with its count is their weighted mean instead,
+  NaN when the count is 0 throughout (no episode ended in the chunk).
+  """
+  host = {k: np.asarray(v) for k, v in jax.device_get(metrics).items()}
+  out = {k: float(reduce(v)) for k, v in host.items()}
+  for name, count in COUNT_WEIGHTED.items():
+    if name in host and count in host:
+      total = float(np.sum(host[count]))
+      out[name] = (float(np.sum(host[name] * host[count])) / total if total > 0
+                   else float("nan"))
+  return out
 
 
 def accelerator_note() -> str | None:

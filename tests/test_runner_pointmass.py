@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import orbax.checkpoint as ocp
+import pytest
 
 from cgail_jax import runner, runs
 from cgail_jax.config import RunConfig
@@ -41,3 +42,14 @@ def test_bc_warm_start_starts_near_the_expert(tmp_path):
   score = lambda p: json.loads((p / "eval.json").read_text())["runs"][0]["normalized_score"]
   # one GAIL iteration from a fresh policy scores about 0 (-0.14 when measured); from BC:
   assert score(warm) > 0.9, score(warm)
+
+
+def test_chunk_return_is_weighted_by_episodes():
+  # steps of a chunk: per-step mean episode return (0 where none ended) and episode counts
+  metrics = {"env/episode_return": np.array([0.0, 10.0, 0.0, 40.0]),
+             "env/episodes": np.array([0.0, 1.0, 0.0, 3.0]), "x": np.array([1.0, 3.0])}
+  row = runs.host_scalars(metrics)
+  assert row["env/episode_return"] == pytest.approx((10.0 + 3 * 40.0) / 4)  # not 12.5
+  assert row["env/episodes"] == pytest.approx(1.0) and row["x"] == pytest.approx(2.0)
+  none = runs.host_scalars({"env/episode_return": np.zeros(3), "env/episodes": np.zeros(3)})
+  assert np.isnan(none["env/episode_return"])

@@ -165,7 +165,9 @@ class PPO:
 
 
 def episode_metrics(stats: acting.EpisodeStats, traj: Transition) -> dict:
-  """Training-episode diagnostics from an unroll; ``env/episode_return`` is NaN-free."""
+  """Training-episode diagnostics from an unroll; ``env/episode_return`` is NaN-free (0
+  when no episode ended; the host loop weights it by ``env/episodes``, see
+  ``runs.COUNT_WEIGHTED``)."""
   return {
       "env/episode_return": stats.return_sum / jnp.maximum(stats.count, 1.0),
       "env/episodes": stats.count,
