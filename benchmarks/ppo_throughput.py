@@ -125,6 +125,10 @@ def brax_ppo(args: Args) -> dict:
   from brax import envs as brax_envs
   from brax.training.agents.ppo import train as brax_train
   env = brax_envs.get_environment(args.task, backend="mjx")
+  # brax's update batch is batch_size x num_minibatches sequences of unroll_length; ours is
+  # num_envs x num_unrolls: the same number of env steps per update at any --num-envs.
+  ours_cfg = experts.RECIPES[args.task].config
+  batch_size = args.num_envs * ours_cfg.num_unrolls // ours_cfg.num_minibatches
   times, curve = [time.perf_counter()], []
 
   def progress(step, metrics):
@@ -136,7 +140,7 @@ def brax_ppo(args: Args) -> dict:
                    reward_scaling=10, episode_length=1000, normalize_observations=True,
                    action_repeat=1, unroll_length=5, num_minibatches=32,
                    num_updates_per_batch=4, discounting=0.97, learning_rate=3e-4,
-                   entropy_cost=1e-2, num_envs=args.num_envs, batch_size=2048,
+                   entropy_cost=1e-2, num_envs=args.num_envs, batch_size=batch_size,
                    seed=1, deterministic_eval=True, progress_fn=progress)
   steps_after_first = curve[-1][0] - curve[0][0]
   return {"steps": curve[-1][0], "wall_s": times[-1] - times[0],
