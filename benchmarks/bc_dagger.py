@@ -12,7 +12,6 @@ tree under ``runs/bench_bc_dagger/``; the table takes the seeds' final evaluatio
 from __future__ import annotations
 
 import dataclasses
-import json
 import shutil
 import sys
 import time
@@ -24,14 +23,11 @@ import tyro
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import common  # noqa: E402
 
-from cgail_jax import cli, envs, reproduce  # noqa: E402
-
-PAPER_TASKS = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d")
-
+from cgail_jax import checkpoint, cli, envs, reproduce  # noqa: E402
 
 @dataclasses.dataclass
 class Args:
-  tasks: tuple[str, ...] = PAPER_TASKS
+  tasks: tuple[str, ...] = envs.PAPER_TASKS
   seeds: int = 5
   bc_steps: int | None = None
   """BC gradient steps per run (None: the runner's, as in Table 1)."""
@@ -41,10 +37,6 @@ class Args:
   scratch: Path = Path("runs/bench_bc_dagger")
   """Where the per-task results and run directories go (replaced on each run)."""
   save: bool = True
-
-
-def read_json(path: Path) -> dict:
-  return json.loads(path.read_text())
 
 
 def row(task: str, name: str, data: dict, run: dict) -> list[str]:
@@ -72,10 +64,10 @@ def main(args: Args) -> None:
         env=task, seeds=args.seeds, bc_steps=args.bc_steps, dagger_steps=args.dagger_steps,
         eval_episodes=args.eval_episodes, methods=("bc", "dagger"),
         results=base / "results", runs_dir=base / "runs"))
-    run = read_json(task_dir / "run.json")
+    run = checkpoint.read_json(task_dir / "run.json")
     data[task] = {"wall_s": time.perf_counter() - t0, "run": run, "methods": {}}
     for name in ("bc", "dagger"):
-      method = read_json(task_dir / name / "eval.json")
+      method = checkpoint.read_json(task_dir / name / "eval.json")
       data[task]["methods"][name] = method
       rows.append(row(task, name, method, run))
   table = common.markdown_table(

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cgail_jax import cli, envs, runner
+from cgail_jax import checkpoint, cli, envs, runner
 from cgail_jax.config import RunConfig
 
 LAST_FRACTION = 0.2
@@ -66,18 +66,23 @@ def alphas(args: Args) -> list[float]:
   return values
 
 
+def last_part(steps: np.ndarray) -> np.ndarray:
+  """Mask of the evaluations in the last ``LAST_FRACTION`` of training."""
+  return steps >= (1.0 - LAST_FRACTION) * steps.max()
+
+
 def oscillation(steps: np.ndarray, scores: np.ndarray) -> float:
-  """Population std of ``scores`` at ``steps >= (1 - LAST_FRACTION) * steps.max()``."""
-  last = scores[steps >= (1.0 - LAST_FRACTION) * steps.max()]
-  return float(last.std())
+  """Population std of ``scores`` over ``last_part(steps)``."""
+  return float(scores[last_part(steps)].std())
 
 
-def per_run(run_dir: Path, with_alpha: bool) -> list[dict]:
-  """Each run's (k, alpha, seed), final normalised score and oscillation."""
-  run_eval = json.loads((run_dir / "eval.json").read_text())
+def per_run(run_dir: Path, run_eval: dict, with_alpha: bool) -> list[dict]:
+  """Each run's (k, alpha, seed), final normalised score and oscillation, from its
+  ``eval.json`` (``run_eval``) and ``metrics.csv``."""
   with open(run_dir / "metrics.csv", newline="") as f:
     table = list(csv.DictReader(f))
   steps = np.asarray([float(r["env_steps"]) for r in table])
+  in_last = int(last_part(steps).sum())
   rows = []
   for r in run_eval["runs"]:
     alpha = r.get("alpha", 0.0)
@@ -86,7 +91,7 @@ def per_run(run_dir: Path, with_alpha: bool) -> list[dict]:
     rows.append({"k": r["k"], "alpha": alpha, "seed": r["seed"],
                  "final": r["normalized_score"], "return": r["return_mean"],
                  "oscillation": oscillation(steps, curve),
-                 "evaluations_in_last_20pct": int((steps >= 0.8 * steps.max()).sum())})
+                 "evaluations_in_last_20pct": in_last})
   return rows
 
 
@@ -122,12 +127,14 @@ def compare(args: Args, command: str | None = None) -> Path:
   started = time.time()
   run_dir = runner.run(cfg)
   wall = time.time() - started
-  rows = per_run(run_dir, with_alpha=True)
+  run_eval = checkpoint.read_json(run_dir / "eval.json")
+  rows = per_run(run_dir, run_eval, with_alpha=True)
   table = summary_table(args.env, rows)
-  steps = json.loads((run_dir / "eval.json").read_text())["steps_per_run"]
+  steps = run_eval["steps_per_run"]
   device, date = cli.device_description(), datetime.date.today().isoformat()
+  commit = cli.git_commit()
   header = (f"# Generator controller on {args.env}: D-only vs fully controlled GAIL\n\n"
-            f"Date: {date}. Device: {device}. Commit: {cli.git_commit()}.\n"
+            f"Date: {date}. Device: {device}. Commit: {commit}.\n"
             f"Command: `{command or 'cgail_jax.generator_report.compare'}`\n"
             f"k = {args.k:g} for every run; {steps:,} env steps per run; {args.seeds} seeds; "
             f"one vmapped program, {wall:.0f} s wall (compilation and evaluations "
@@ -135,7 +142,7 @@ def compare(args: Args, command: str | None = None) -> Path:
             f"score over the evaluations in the last 20% of training.\n\n")
   args.results.mkdir(parents=True, exist_ok=True)
   js.write_text(json.dumps({
-      "task": args.env, "date": date, "device": device, "commit": cli.git_commit(),
+      "task": args.env, "date": date, "device": device, "commit": commit,
       "command": command, "k": args.k, "steps_per_run": steps, "wall_s": round(wall, 1),
       "run_dir": str(run_dir), "runs": rows}, indent=2) + "\n")
   md.write_text(header + table + "\n")
