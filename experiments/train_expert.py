@@ -55,6 +55,11 @@ class Args:
   """Stop after the chunk that passes this wall time; --resume continues."""
   force: bool = False
   """Replace an existing --out run directory or --save-expert directory."""
+  keep: str = "best"
+  """Which policy becomes the expert: best (the chunk with the highest evaluation return
+  among the chunks this invocation ran; re-evaluated with fresh episodes for expert.json) or
+  last (the final state). If training diverges, the chosen one of the good chunks is saved
+  before the run exits with status 3."""
 
 
 def build(args: Args):
@@ -92,6 +97,8 @@ def main(args: Args) -> None:
   envs.task_spec(args.env)
   if args.chunks < 1 or args.eval_episodes < 1:
     raise ValueError("--chunks and --eval-episodes must be >= 1")
+  if args.keep not in KEEP:
+    raise ValueError(f"--keep must be one of {', '.join(KEEP)}, got {args.keep!r}")
   if args.save_expert is not None and args.save_expert.exists() and not args.force:
     raise FileExistsError(f"{args.save_expert}: expert directory exists (pass --force)")
   config, hparams, iters = build(args)
@@ -128,14 +135,21 @@ def main(args: Args) -> None:
     return state, key, metrics
 
   @jax.jit
-  def eval_returns(state, key):
-    policy = evaluation.gaussian_policy_fn(ppo.actor_critic, state.params["policy"],
-                                           state.obs_stats)
+  def eval_returns(policy_params, obs_stats, key):
+    policy = evaluation.gaussian_policy_fn(ppo.actor_critic, policy_params, obs_stats)
     return evaluation.evaluate(raw_env, policy, key, args.eval_episodes)[0]
 
+  chunk_steps = iters * config.steps_per_iteration
+  kept = {}  # "last" and "best": host copies of a chunk's policy, as dicts (see _candidate)
+
   def evaluate(state, chunk_index):
-    returns = np.asarray(eval_returns(state, jax.random.PRNGKey(10_000 + chunk_index)))
-    return {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
+    returns = np.asarray(eval_returns(state.params["policy"], state.obs_stats,
+                                      jax.random.PRNGKey(10_000 + chunk_index)))
+    row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
+    kept["last"] = _candidate(state, chunk_index + 1, chunk_steps, row)
+    if "best" not in kept or row["eval/return_mean"] > kept["best"]["chunk_eval"]:
+      kept["best"] = kept["last"]
+    return row
 
   key = jax.random.PRNGKey(args.seed)
   key, k_init = jax.random.split(key)
@@ -144,30 +158,58 @@ def main(args: Args) -> None:
   if args.resume is not None:
     start, tree = run.restore_checkpoint({"state": state, "key": key})
     state, key = tree["state"], tree["key"]
-  state, key, done = loop.train_loop(
-      run, chunk_fn, state, key, start_chunk=start, num_chunks=args.chunks,
-      env_steps_per_chunk=iters * config.steps_per_iteration, evaluate=evaluate,
-      max_seconds=args.max_seconds, desc=f"expert {args.env}",
-      postfix_key="eval/return_mean")
+  diverged = None
+  try:
+    state, key, done = loop.train_loop(
+        run, chunk_fn, state, key, start_chunk=start, num_chunks=args.chunks,
+        env_steps_per_chunk=chunk_steps, evaluate=evaluate,
+        max_seconds=args.max_seconds, desc=f"expert {args.env}",
+        postfix_key="eval/return_mean")
+  except runs.TrainingDiverged as e:
+    if not kept:
+      raise
+    diverged = e
+    done = kept["last"]["chunk"]
 
-  final = evaluate(state, done)
+  if not kept:  # nothing ran (a resume of a finished run): the restored state
+    kept[args.keep] = _candidate(state, done, chunk_steps, {"eval/return_mean": math.nan})
+  chosen = kept[args.keep]
+  returns = np.asarray(eval_returns(chosen["policy"], chosen["obs_stats"],
+                                    jax.random.PRNGKey(20_000)))  # fresh episodes
   history = runs.read_metrics(run.path)
-  info = {"env_steps": float(state.env_steps), "chunks": done, "solver": args.solver,
-          "solver_settings": _settings_dict(args.env, args.solver),
-          "eval_return_mean": final["eval/return_mean"],
-          "eval_return_std": final["eval/return_std"], "eval_episodes": args.eval_episodes,
+  info = {"env_steps": chosen["env_steps"], "chunks": done, "keep": args.keep,
+          "selected_chunk": chosen["chunk"], "selected_chunk_eval": chosen["chunk_eval"],
+          "solver": args.solver, "solver_settings": _settings_dict(args.env, args.solver),
+          "eval_return_mean": float(returns.mean()), "eval_return_std": float(returns.std()),
+          "eval_episodes": args.eval_episodes,
           "plateau": runs.plateaued(history.get("eval/return_mean", []), 0.05),
           "commit": cli.git_commit(), "device": cli.device_description(),
           "command": " ".join(sys.argv)}
-  experts.save(run.path / "expert", args.env, config, state.params["policy"],
-               state.obs_stats, info)
+  if diverged is not None:
+    info["diverged"] = str(diverged)
+  experts.save(run.path / "expert", args.env, config, chosen["policy"],
+               chosen["obs_stats"], info)
   run.write_json("eval.json", info)
   if args.save_expert is not None:
     if args.save_expert.exists():
       shutil.rmtree(args.save_expert)
     shutil.copytree(run.path / "expert", args.save_expert)
   print(f"{args.env}: return {info['eval_return_mean']:.1f} +- {info['eval_return_std']:.1f}"
-        f" after {info['env_steps']:.3g} steps; run in {run.path}")
+        f" ({args.keep} chunk {chosen['chunk']} of {done}, {info['env_steps']:.3g} steps);"
+        f" run in {run.path}")
+  if diverged is not None:
+    raise diverged
+
+
+KEEP = ("best", "last")
+
+
+def _candidate(state, chunk: int, chunk_steps: int, row: dict) -> dict:
+  """A chunk's policy and normaliser on the host (small: kept for every chunk in turn)."""
+  return {"chunk": chunk, "env_steps": float(chunk * chunk_steps),
+          "chunk_eval": row["eval/return_mean"],
+          "policy": jax.device_get(state.params["policy"]),
+          "obs_stats": jax.device_get(state.obs_stats)}
 
 
 if __name__ == "__main__":

@@ -38,3 +38,26 @@ def test_ppo_loss_by_hand():
   np.testing.assert_allclose(m["ppo/entropy"], entropy, rtol=1e-5)
   np.testing.assert_allclose(m["ppo/clip_fraction"], 1.0)
   np.testing.assert_allclose(loss, policy_loss + 0.5 * value_loss - 0.1 * entropy, rtol=1e-5)
+
+
+def test_ppo_loss_finite_when_the_log_ratio_is_extreme():
+  """A sample whose log-density moved by 150 either way (a shrunken std) keeps the loss,
+  approx_kl and the gradient finite; without the clamp exp gives 0 (approx_kl = inf from
+  log 0) or inf (NaN gradient)."""
+  import jax
+  from cgail_jax.ppo import losses
+  params = {"policy": {"mu": 0.0, "log_std": 0.0}, "value": {"v": 0.0}}
+  obs = jnp.zeros((3, 3))
+  raw_action = jnp.zeros((3, 1))
+  log_n0 = -0.5 * math.log(2 * math.pi)
+  old_log_prob = jnp.array([log_n0 + 150.0, log_n0 - 150.0, log_n0])  # log ratio -150, 150, 0
+  hp = PPOHParams(clip_eps=0.2, value_cost=0.5, entropy_cost=0.0)
+  for advantages in (jnp.array([1.0, -1.0, 1.0]), jnp.array([-1.0, 1.0, -1.0])):
+    grads, m = jax.grad(ppo_loss, has_aux=True)(
+        params, fake_actor_critic(), obs, raw_action, old_log_prob, advantages,
+        jnp.zeros(3), hp)
+    assert all(np.isfinite(np.asarray(v)).all() for v in m.values()), m
+    assert all(np.isfinite(np.asarray(g)).all() for g in jax.tree.leaves(grads)), grads
+  limit = losses.LOG_RATIO_LIMIT
+  expected_kl = ((math.exp(-limit) - 1 + limit) + (math.exp(limit) - 1 - limit)) / 3
+  np.testing.assert_allclose(m["ppo/approx_kl"], expected_kl, rtol=1e-5)

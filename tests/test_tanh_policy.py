@@ -20,7 +20,7 @@ from cgail_jax import generator_control as gc
 from cgail_jax.baselines import BC, BCConfig, BCHParams
 from cgail_jax.envs.probe import PointMass
 from cgail_jax.normalization import RunningStats
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, ppo_loss, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, losses, ppo_loss, scan_steps
 
 from conftest import linear_bc_coefficients
 
@@ -106,10 +106,12 @@ def test_tanh_entropy_estimate_matches_quadrature_and_its_gradient():
 
 def old_ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, targets,
                  hparams):
-  """ppo_loss as it was before action_squash (without the policy_term hook, unused here)."""
+  """ppo_loss as it was before action_squash (without the policy_term hook, unused here),
+  with the log-ratio clamp added since."""
   mean, log_std = actor_critic.policy.apply(params["policy"], obs)
   log_prob = networks.gaussian_log_prob(mean, log_std, raw_action)
-  ratio = jnp.exp(log_prob - old_log_prob)
+  log_ratio = jnp.clip(log_prob - old_log_prob, -losses.LOG_RATIO_LIMIT, losses.LOG_RATIO_LIMIT)
+  ratio = jnp.exp(log_ratio)
   clipped = jnp.clip(ratio, 1.0 - hparams.clip_eps, 1.0 + hparams.clip_eps)
   policy_loss = -jnp.mean(jnp.minimum(ratio * advantages, clipped * advantages))
   values = actor_critic.value.apply(params["value"], obs)
@@ -120,7 +122,7 @@ def old_ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages
       "ppo/policy_loss": policy_loss,
       "ppo/value_loss": value_loss,
       "ppo/entropy": entropy,
-      "ppo/approx_kl": jnp.mean((ratio - 1.0) - jnp.log(ratio)),
+      "ppo/approx_kl": jnp.mean((ratio - 1.0) - log_ratio),
       "ppo/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > hparams.clip_eps),
   }
   return loss, metrics

@@ -7,6 +7,9 @@ import jax.numpy as jnp
 
 from cgail_jax import networks
 
+# |log pi_new - log pi_old| beyond this is clamped in the ratio (exp(20) = 4.9e8).
+LOG_RATIO_LIMIT = 20.0
+
 
 def gae(rewards, values, next_values, termination, done, discount, gae_lambda):
   """Advantages and value targets along the leading (time) axis.
@@ -61,7 +64,11 @@ def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, ta
   """
   mean, log_std = actor_critic.policy.apply(params["policy"], obs)
   log_prob = networks.gaussian_log_prob(mean, log_std, raw_action)
-  ratio = jnp.exp(log_prob - old_log_prob)
+  # Clamped before exp: where the std has shrunk, one update can move a sample's log-density
+  # by more than 88, and exp then gives 0 or inf (seen on Hopper, HalfCheetah and Swimmer
+  # after 8-25M steps: approx_kl inf from log(0)). Clamped samples get no gradient.
+  log_ratio = jnp.clip(log_prob - old_log_prob, -LOG_RATIO_LIMIT, LOG_RATIO_LIMIT)
+  ratio = jnp.exp(log_ratio)
   clipped = jnp.clip(ratio, 1.0 - hparams.clip_eps, 1.0 + hparams.clip_eps)
   policy_loss = -jnp.mean(jnp.minimum(ratio * advantages, clipped * advantages))
   values = actor_critic.value.apply(params["value"], obs)
@@ -73,7 +80,7 @@ def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, ta
       "ppo/policy_loss": policy_loss,
       "ppo/value_loss": value_loss,
       "ppo/entropy": entropy,
-      "ppo/approx_kl": jnp.mean((ratio - 1.0) - jnp.log(ratio)),
+      "ppo/approx_kl": jnp.mean((ratio - 1.0) - log_ratio),
       "ppo/clip_fraction": jnp.mean(jnp.abs(ratio - 1.0) > hparams.clip_eps),
   }
   if policy_term is not None:
