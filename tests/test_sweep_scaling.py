@@ -1,0 +1,58 @@
+"""benchmarks/sweep_scaling.py: the device counts it measures by default, and user errors as
+one ``error:`` line with exit 2, before any device is measured. (The timed path itself is the
+benchmark's CPU smoke in its docstring: it compiles one program per device count.)"""
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPT = ROOT / "benchmarks" / "sweep_scaling.py"
+
+
+def load_script():
+  spec = importlib.util.spec_from_file_location("sweep_scaling", SCRIPT)
+  module = importlib.util.module_from_spec(spec)
+  sys.modules[spec.name] = module  # dataclasses look their module up while building Args
+  spec.loader.exec_module(module)
+  return module
+
+
+def test_default_device_counts_are_powers_of_two_then_the_total():
+  counts = load_script().device_counts
+  assert counts(None, 1) == [1]
+  assert counts(None, 4) == [1, 2, 4]
+  assert counts(None, 6) == [1, 2, 4, 6]
+  assert counts(None, 8) == [1, 2, 4, 8]
+  assert counts("4,1,4", 4) == [1, 4]
+  for text in ("1,8", "0", "1,x", ","):
+    with pytest.raises(ValueError):
+      counts(text, 4)
+
+
+def test_a_bad_flag_is_one_error_line_and_exit_2_in_process(capsys):
+  from cgail_jax import cli
+  script = load_script()
+  for args, message in ((script.Args(task="nope"), "error: unknown task 'nope'"),
+                        (script.Args(task="pointmass", runs=0), "error: --runs must be >= 1"),
+                        (script.Args(task="pointmass", sweep_envs=3), "error: --sweep-envs 3")):
+    assert cli.guarded(lambda: script.main(args)) == 2
+    out, err = capsys.readouterr()
+    assert err.startswith(message) and err.count("\n") == 1 and not out, (out, err)
+
+
+def test_more_devices_than_jax_sees_exits_2_from_the_command_line():
+  flags = os.environ.get("XLA_FLAGS", "")
+  env = dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count=4",
+             JAX_PLATFORMS="cpu")
+  proc = subprocess.run([sys.executable, str(SCRIPT), "--task", "pointmass",
+                         "--device-counts", "1,8", "--no-save"],
+                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
+  assert proc.returncode == 2, proc.stderr[-2000:]
+  errors = [l for l in proc.stderr.splitlines() if l.startswith("error:")]
+  assert errors == ["error: --device-counts 1,8: 8 devices asked for, JAX sees 4 device(s)"]
+  assert "RESULT" not in proc.stdout
