@@ -189,6 +189,8 @@ def run(cfg: RunConfig) -> Path:
   total = cfg.total_steps or alg.default_total
   iters = max(1, math.ceil(total / alg.steps_per_step / cfg.chunks))
   steps_per_chunk = iters * alg.steps_per_step
+  num_devices = sharding.device_count(cfg.devices)
+  sharding.check_env_split(len(pairs), ppo_setup(cfg)[0].num_envs, num_devices)
 
   if resume is None:
     out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{cli.timestamp()}"
@@ -196,7 +198,7 @@ def run(cfg: RunConfig) -> Path:
         "args": _config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
-        "devices": sharding.device_count(cfg.devices),
+        "devices": num_devices,
         "device": cli.device_description()}, force=cfg.force)
   note = runs.accelerator_note()
   if note:
@@ -207,7 +209,7 @@ def run(cfg: RunConfig) -> Path:
           file=sys.stderr)
 
   # Lay the runs out over the devices (sharding.py): R is padded to a multiple of them.
-  mesh = sharding.make_mesh(sharding.device_count(cfg.devices))
+  mesh = sharding.make_mesh(num_devices)
   padded = sharding.pad(pairs, sharding.padded_runs(len(pairs), mesh.size))
   per_run = sharding.over_runs(mesh) if len(padded) > 1 else sharding.replicated(mesh)
   hparams = sharding.put(stack([alg.hparams(k, a).as_arrays() for k, a, _ in padded]),

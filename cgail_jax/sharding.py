@@ -36,6 +36,13 @@ def device_count(requested: int | None) -> int:
   return requested
 
 
+def check_env_split(num_runs: int, num_envs: int, num_devices: int) -> None:
+  """One run over several devices splits its environments: their count must divide."""
+  if num_runs == 1 and num_devices > 1 and num_envs % num_devices:
+    raise ValueError(f"one run over {num_devices} devices splits its environments: "
+                     f"--num-envs {num_envs} must be a multiple of {num_devices}")
+
+
 def make_mesh(num_devices: int) -> Mesh:
   return Mesh(np.asarray(jax.devices()[:num_devices]), (AXIS,))
 

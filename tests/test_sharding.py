@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 SCRIPT = r'''
@@ -71,3 +73,12 @@ def test_sharded_sweep_equals_unsharded_and_spans_four_devices(tmp_path):
   assert result["devices_per_leaf"] == [4]
   assert result["max_param_diff"] < 1e-4
   assert result["env_leaf_devices"] == 4
+
+
+def test_one_run_whose_envs_do_not_divide_over_the_devices_is_refused():
+  from cgail_jax import sharding
+  with pytest.raises(ValueError, match="--num-envs 6 must be a multiple of 4"):
+    sharding.check_env_split(1, 6, 4)
+  sharding.check_env_split(1, 8, 4)   # divides
+  sharding.check_env_split(3, 6, 4)   # a sweep splits runs, not environments
+  sharding.check_env_split(1, 6, 1)   # one device
