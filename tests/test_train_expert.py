@@ -1,0 +1,46 @@
+"""experiments/train_expert.py on the pointmass probe: the kept policy (best or last) is the
+one saved, with a fresh evaluation, and a run that diverges still saves it and exits 3."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+from cgail_jax import cli, runs
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_script():
+  spec = importlib.util.spec_from_file_location("train_expert", ROOT / "experiments" / "train_expert.py")
+  module = importlib.util.module_from_spec(spec)
+  sys.modules[spec.name] = module  # dataclasses look their module up while building Args
+  spec.loader.exec_module(module)
+  return module
+
+
+def test_divergence_saves_the_best_chunk_and_exits_3(tmp_path, monkeypatch, capsys):
+  script = load_script()
+  check = runs.check_finite
+  calls = []
+
+  def diverge_at_third(metrics, where):
+    calls.append(where)
+    if len(calls) == 3:
+      raise runs.TrainingDiverged(f"{where}: ppo/approx_kl is not finite (NaN or inf)")
+    check(metrics, where)
+
+  monkeypatch.setattr(runs, "check_finite", diverge_at_third)
+  args = script.Args(env="pointmass", chunks=4, total_steps=40960, eval_episodes=4,
+                     out=tmp_path / "run", save_expert=tmp_path / "expert")
+  assert cli.guarded(lambda: script.main(args)) == cli.EXIT_DIVERGED
+  assert "training diverged at chunk 3" in capsys.readouterr().err
+  info = json.loads((tmp_path / "expert" / "expert.json").read_text())
+  evals = runs.read_metrics(tmp_path / "run")["eval/return_mean"]
+  assert len(evals) == 2 and info["chunks"] == 2
+  assert info["selected_chunk"] == 1 + evals.index(max(evals))
+  assert abs(info["selected_chunk_eval"] - max(evals)) < 1e-3 * abs(max(evals))
+  assert info["diverged"].startswith("chunk 3")
+  assert info["env_steps"] == info["selected_chunk"] * 40960 / 4
+  evaluation = json.loads((tmp_path / "run" / "eval.json").read_text())
+  assert evaluation.items() <= info.items()  # expert.json adds the network's description
