@@ -64,9 +64,12 @@ RECIPES: dict[str, ExpertRecipe] = {
         _LOCOMOTION,
         PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.99, reward_scale=1.0),
         30_000_000),
+    # Swimmer: discount 0.9999, as rl-baselines3-zoo's PPO Swimmer setting. At 0.995 PPO sat
+    # at 35-50 for 13M steps (one H100, 2026-12-14); at 0.9999 a 256-env CPU run evaluated
+    # at 284 after 0.5M steps (the paper's expert: 298).
     "swimmer": ExpertRecipe(
         _LOCOMOTION,
-        PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.995, reward_scale=10.0),
+        PPOHParams(learning_rate=3e-4, entropy_cost=1e-3, discount=0.9999, reward_scale=10.0),
         30_000_000),
     "walker2d": ExpertRecipe(
         _LOCOMOTION,
