@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +30,18 @@ def save_pytree(path: str | os.PathLike, tree: Any) -> None:
   checkpointer = ocp.StandardCheckpointer()
   checkpointer.save(path / "leaves", payload, force=True)
   checkpointer.wait_until_finished()
-  (path / "structure.txt").write_text(f"{len(leaves)}\n{treedef}\n")
+  (path / "structure.txt").write_text(_structure(leaves, treedef))
+
+
+def _without_addresses(text: str) -> str:
+  return re.sub(r" at 0x[0-9a-fA-F]+", "", text)
+
+
+def _structure(leaves, treedef) -> str:
+  """The tree's structure as text, without the memory addresses that some static fields
+  print (MJX's ``Contact`` holds numpy wrappers whose repr is ``<... object at 0x...>``:
+  with them, no MJX-task checkpoint matched the template of a new process)."""
+  return _without_addresses(f"{len(leaves)}\n{treedef}\n")
 
 
 def restore_pytree(path: str | os.PathLike, template: Any) -> Any:
@@ -38,7 +50,7 @@ def restore_pytree(path: str | os.PathLike, template: Any) -> Any:
   if not (path / "structure.txt").is_file():
     raise CheckpointError(f"{path}: no checkpoint there")
   leaves, treedef = jax.tree.flatten(template)
-  if (path / "structure.txt").read_text() != f"{len(leaves)}\n{treedef}\n":
+  if _without_addresses((path / "structure.txt").read_text()) != _structure(leaves, treedef):
     raise CheckpointError(f"{path}: checkpoint holds a differently structured state "
                           f"(another algorithm, task or network size?)")
   abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype)
