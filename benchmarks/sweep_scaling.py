@@ -2,7 +2,7 @@
 
 The sweep (--runs runs: the gains --k x seeds, seeds innermost, cut to --runs) is built with
 ``RunConfig`` and ``runner.build``/``runner.grid``, and spread over G devices by
-``cgail_jax/sharding.py`` the way ``runner.run`` spreads it (``make_mesh``, ``padded_runs`` /
+``cgail_jax/sharding.py`` by ``runner.place_sweep``, the layout ``runner.run`` uses (``make_mesh``, ``padded_runs`` /
 ``pad``, ``over_runs``, ``place_state``). For each G, in its own process so compile caches
 and peak memory don't mix, the vmapped scan of --iterations training steps is compiled and
 timed once; throughput counts the real runs only, not the padding copies. Every result is
@@ -145,18 +145,11 @@ def measure(args: Args, num_devices: int) -> dict:
   alg = runner.build(cfg, raw_env, expert)
   pairs = runner.grid(cfg)[:args.runs]
 
-  # As in runner.run: R padded to a multiple of G, every per-run input split over the mesh.
-  mesh = sharding.make_mesh(sharding.device_count(num_devices))
-  padded = sharding.pad(pairs, sharding.padded_runs(len(pairs), mesh.size))
-  per_run = sharding.over_runs(mesh) if len(padded) > 1 else sharding.replicated(mesh)
-  hparams = sharding.put(runner.stack([alg.hparams(k).as_arrays() for k, _ in padded]),
-                         per_run)
-  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, s in padded]
-  init_keys = sharding.put(runner.stack([s[0] for s in seeds]), per_run)
-  keys = sharding.put(runner.stack([s[1] for s in seeds]), per_run)
-  expert = sharding.put(expert, sharding.replicated(mesh))
-  state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(init_keys, expert)
-  state = sharding.place_state(state, mesh, len(padded))
+  # runner.run's layout: R padded to a multiple of G, every per-run input split over the mesh.
+  sweep = runner.place_sweep(alg, [alg.hparams(k) for k, _ in pairs], [s for _, s in pairs],
+                             expert, sharding.device_count(num_devices))
+  mesh, hparams, keys, expert, state = (sweep.mesh, sweep.hparams, sweep.keys,
+                                        sweep.expert_data, sweep.state)
 
   chunk = jax.vmap(
       lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e),
@@ -170,7 +163,7 @@ def measure(args: Args, num_devices: int) -> dict:
       f"the sweep's output state lies on {placed['devices_per_leaf']} devices, not "
       f"{mesh.size}")
   steps_per_run = args.iterations * runner.ppo_setup(cfg)[0].steps_per_iteration
-  return {"devices": mesh.size, "runs": len(pairs), "padded_runs": len(padded),
+  return {"devices": mesh.size, "runs": len(pairs), "padded_runs": sweep.num_runs,
           "grid": [[k, s] for k, s in pairs],
           "steps_per_run": steps_per_run, "steps_per_s": len(pairs) * steps_per_run / seconds,
           "wall_s": seconds, "compile_s": compile_s, "collectives": collectives(compiled),

@@ -168,6 +168,37 @@ def _from_record(record: dict) -> RunConfig:
   return RunConfig(**values)
 
 
+@dataclasses.dataclass(frozen=True)
+class Sweep:
+  """A sweep's inputs laid out over the devices (``place_sweep``)."""
+  mesh: Any
+  num_runs: int  # padded to a multiple of the device count
+  per_run: Any  # the sharding of per-run leaves
+  hparams: Any
+  keys: Any
+  expert_data: Any
+  state: Any
+
+
+def place_sweep(alg: Algorithm, hparams: list, seeds: list[int], expert_data,
+                num_devices: int) -> Sweep:
+  """R runs (their hparams and seeds) initialised and laid out over ``num_devices``
+  devices (``sharding.py``): R is padded to a multiple of them with copies of the last run,
+  every per-run leaf is split along the runs, the expert data is replicated."""
+  mesh = sharding.make_mesh(num_devices)
+  padded = sharding.padded_runs(len(hparams), mesh.size)
+  per_run = sharding.over_runs(mesh) if padded > 1 else sharding.replicated(mesh)
+  stacked = sharding.put(stack([h.as_arrays() for h in sharding.pad(hparams, padded)]),
+                         per_run)
+  split = [jax.random.split(jax.random.PRNGKey(s)) for s in sharding.pad(seeds, padded)]
+  init_keys = sharding.put(stack([k[0] for k in split]), per_run)
+  keys = sharding.put(stack([k[1] for k in split]), per_run)
+  expert_data = sharding.put(expert_data, sharding.replicated(mesh))
+  state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(init_keys, expert_data)
+  state = sharding.place_state(state, mesh, padded)
+  return Sweep(mesh, padded, per_run, stacked, keys, expert_data, state)
+
+
 def run(cfg: RunConfig) -> Path:
   """Validates everything, then trains; returns the run directory."""
   resume = cfg.resume
@@ -208,23 +239,14 @@ def run(cfg: RunConfig) -> Path:
           f"compilation (--preset smoke takes a few minutes)",
           file=sys.stderr)
 
-  # Lay the runs out over the devices (sharding.py): R is padded to a multiple of them.
-  mesh = sharding.make_mesh(num_devices)
-  padded = sharding.pad(pairs, sharding.padded_runs(len(pairs), mesh.size))
-  per_run = sharding.over_runs(mesh) if len(padded) > 1 else sharding.replicated(mesh)
-  hparams = sharding.put(stack([alg.hparams(k, a).as_arrays() for k, a, _ in padded]),
-                         per_run)
-  seeds = [jax.random.split(jax.random.PRNGKey(s)) for _, _, s in padded]
-  init_keys = sharding.put(stack([s[0] for s in seeds]), per_run)
-  keys = sharding.put(stack([s[1] for s in seeds]), per_run)
-  expert_data = sharding.put(expert_data, sharding.replicated(mesh))
-  state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(init_keys, expert_data)
-  state = sharding.place_state(state, mesh, len(padded))
+  sweep = place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],
+                      [s for _, _, s in pairs], expert_data, num_devices)
+  hparams, state, keys, expert_data = sweep.hparams, sweep.state, sweep.keys, sweep.expert_data
   start = 0
   if resume is not None:
     start, tree = run_dir.restore_checkpoint({"state": state, "key": keys})
-    state = sharding.place_state(tree["state"], mesh, len(padded))
-    keys = sharding.put(tree["key"], per_run)
+    state = sharding.place_state(tree["state"], sweep.mesh, sweep.num_runs)
+    keys = sharding.put(tree["key"], sweep.per_run)
 
   chunk = jax.jit(jax.vmap(
       lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e), iters)(h, s, k),
