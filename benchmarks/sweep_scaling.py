@@ -2,8 +2,8 @@
 
 The sweep (--runs runs: the gains --k x seeds, seeds innermost, cut to --runs) is built with
 ``RunConfig`` and ``runner.build``/``runner.grid``, and spread over G devices by
-``cgail_jax/sharding.py`` by ``runner.place_sweep``, the layout ``runner.run`` uses (``make_mesh``, ``padded_runs`` /
-``pad``, ``over_runs``, ``place_state``). For each G, in its own process so compile caches
+``runner.place_sweep``, the layout ``runner.run`` uses (``sharding.py``: runs padded to a
+multiple of G, split along the runs). For each G, in its own process so compile caches
 and peak memory don't mix, the vmapped scan of --iterations training steps is compiled and
 timed once; throughput counts the real runs only, not the padding copies. Every result is
 printed as one ``RESULT {json}`` line when its process ends, so a run cut short keeps them.
