@@ -48,6 +48,7 @@ class Algorithm:
   hparams: Callable[..., Any]  # (k, alpha=0.0) -> traced hyper-parameters
   steps_per_step: int      # env steps (bc: gradient steps) one step takes
   default_total: int
+  num_envs: int            # environments each run steps (bc: 0)
 
 
 def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
@@ -102,13 +103,14 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
                                                         alpha),
         steps_per_step=ppo_cfg.steps_per_iteration,
         default_total=(2 * ppo_cfg.steps_per_iteration if smoke else
-                       IMITATION_STEPS.get(cfg.env, DEFAULT_IMITATION_STEPS)))
+                       IMITATION_STEPS.get(cfg.env, DEFAULT_IMITATION_STEPS)),
+        num_envs=ppo_cfg.num_envs)
 
   if cfg.algo == "bc":
     return Algorithm(
         init=bc.init, step=bc.train_step, policy_fn=bc.policy_fn,
         hparams=lambda k, alpha=0.0: bc_hp, steps_per_step=1,
-        default_total=20 if smoke else 100_000)
+        default_total=20 if smoke else 100_000, num_envs=0)
 
   expert = experts.load(cfg.env)
   dagger_cfg = DAggerConfig(
@@ -123,7 +125,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
       init=dagger.init, step=lambda h, s, k, e: dagger.round_step(h, s, k),
       policy_fn=dagger.policy_fn, hparams=lambda k, alpha=0.0: DAggerHParams(bc_hp),
       steps_per_step=dagger_cfg.rows_per_round,
-      default_total=2 * dagger_cfg.rows_per_round if smoke else 20 * dagger_cfg.rows_per_round)
+      default_total=2 * dagger_cfg.rows_per_round if smoke else 20 * dagger_cfg.rows_per_round,
+      num_envs=dagger_cfg.num_envs)
 
 
 def run_grid(cfg: RunConfig) -> list[tuple[float, float, int]]:
@@ -221,7 +224,7 @@ def run(cfg: RunConfig) -> Path:
   iters = max(1, math.ceil(total / alg.steps_per_step / cfg.chunks))
   steps_per_chunk = iters * alg.steps_per_step
   num_devices = sharding.device_count(cfg.devices)
-  sharding.check_env_split(len(pairs), ppo_setup(cfg)[0].num_envs, num_devices)
+  sharding.check_env_split(len(pairs), alg.num_envs, num_devices)
 
   if resume is None:
     out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{cli.timestamp()}"
