@@ -69,6 +69,8 @@ DEVICE_S_NOTE = ("device_s is the summed wall time of the runs (each runner.run 
                  "time on the device, since JAX gives no separate device clock; wall_s adds "
                  "the checks and the writing of this tree")
 _RUN = RunConfig()  # the runner's defaults
+RUN_ORDER = ("bc", "dagger", "airl", "cgail")  # cheapest first: a deadline cuts C-GAIL last
+DEADLINE_MARGIN_S = 60.0
 
 
 @dataclasses.dataclass
@@ -99,6 +101,10 @@ class Args:
   """Replace an existing <results>/<env>/ (all of it, whatever --methods) and run dirs."""
   max_seconds: float | None = None
   """Per program: stop after the chunk that passes this wall time."""
+  deadline_seconds: float | None = None
+  """Whole task: each program also stops after the chunk that passes this many seconds
+  from the start less DEADLINE_MARGIN_S (its last chunk, evaluation and the writing), so a
+  task fits one device command; the cheap programs (bc, dagger, airl) run first."""
 
 
 class Method(NamedTuple):
@@ -150,6 +156,14 @@ def plan(args: Args) -> list[Program]:
   return programs
 
 
+def program_seconds(args: Args, elapsed: float) -> float | None:
+  """The --max-seconds of the next program, ``elapsed`` seconds into the task."""
+  if args.deadline_seconds is None:
+    return args.max_seconds
+  left = max(0.0, args.deadline_seconds - elapsed - DEADLINE_MARGIN_S)
+  return left if args.max_seconds is None else min(args.max_seconds, left)
+
+
 def reference(task: str) -> dict:
   """Random and expert return mean and std from the task's demo sidecar."""
   meta = demos.read_meta(task)
@@ -165,6 +179,8 @@ def check(args: Args, programs: list[Program]) -> None:
   """Everything a user can get wrong, before any training: raises with one line."""
   envs.task_spec(args.env)
   task_dir = args.results / args.env
+  if args.deadline_seconds is not None and args.deadline_seconds <= 0:
+    raise ValueError("--deadline-seconds must be > 0")
   if task_dir.exists() and not args.force:
     raise FileExistsError(f"{task_dir}: results exist (pass --force to replace them, or "
                           "another --results)")
@@ -240,10 +256,12 @@ def reproduce(args: Args, command: str | None = None) -> Path:
   programs = plan(args)
   check(args, programs)
   ref = reference(args.env)
-  run_evals, timing = {}, {}
-  for p in programs:
+  run_evals, timing, used = {}, {}, {}
+  for p in sorted(programs, key=lambda p: RUN_ORDER.index(p.name)):
     t0 = time.time()
-    run_dir = runner.run(p.config)
+    config = dataclasses.replace(p.config, max_seconds=program_seconds(args, t0 - started))
+    run_dir = runner.run(config)
+    used[p.name] = config
     run_evals[p.name] = json.loads((run_dir / "eval.json").read_text())
     timing[p.name] = time.time() - t0
 
@@ -262,7 +280,7 @@ def reproduce(args: Args, command: str | None = None) -> Path:
       "command": command or as_command(args), "args": _record(args),
       "wall_s": None, "device_s": round(device_s, 1), "device_s_note": DEVICE_S_NOTE,
       "programs": {p.name: {
-          "methods": [m.name for m in p.methods], "config": _record(p.config),
+          "methods": [m.name for m in p.methods], "config": _record(used[p.name]),
           "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),
           "train_wall_s": run_evals[p.name]["wall_s_this_session"],
           "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in programs}}

@@ -146,6 +146,18 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
 
 
+def test_deadline_cuts_each_program_to_the_time_left(tmp_path):
+  margin = reproduce.DEADLINE_MARGIN_S
+  limit = lambda **kw: lambda elapsed: reproduce.program_seconds(tiny(tmp_path, **kw), elapsed)
+  assert limit()(100.0) is None and limit(max_seconds=50.0)(100.0) == 50.0
+  deadline = limit(deadline_seconds=500.0)
+  assert deadline(0.0) == 500.0 - margin and deadline(340.0) == 100.0 and deadline(480.0) == 0.0
+  assert limit(deadline_seconds=500.0, max_seconds=30.0)(100.0) == 30.0
+  # the cheap programs first, C-GAIL (the one a deadline may cut) last
+  names = [p.name for p in reproduce.plan(tiny(tmp_path))]
+  assert sorted(names, key=reproduce.RUN_ORDER.index) == ["bc", "dagger", "airl", "cgail"]
+
+
 @pytest.mark.parametrize("setup, overrides, message", [
     (lambda t: (t / "results" / TASK).mkdir(parents=True), {}, "pass --force"),
     (lambda t: (t / "runs" / "bc").mkdir(parents=True) or (t / "runs" / "bc" / "x").touch(),
@@ -153,6 +165,7 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
     (lambda t: None, dict(runs_dir=None, results=None), "is inside"),
     (lambda t: None, dict(methods=("gail", "ppo")), "expected distinct names"),
     (lambda t: None, dict(env="humanoidx"), "unknown task 'humanoidx'"),
+    (lambda t: None, dict(deadline_seconds=0.0), "--deadline-seconds must be > 0"),
 ])
 def test_user_errors_stop_before_running(capsys, tmp_path, setup, overrides, message):
   setup(tmp_path)
