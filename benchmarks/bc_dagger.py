@@ -7,6 +7,12 @@ tree under ``runs/bench_bc_dagger/``; the table takes the seeds' final evaluatio
   python benchmarks/bc_dagger.py                                    # GPU: the five tasks
   python benchmarks/bc_dagger.py --tasks pointmass --seeds 2 --bc-steps 200 \
       --dagger-steps 4000 --eval-episodes 4 --no-save                # CPU smoke
+  python benchmarks/bc_dagger.py --from-results results              # the Table 1 runs' rows
+
+With ``--from-results``, nothing is trained: the table takes the bc and dagger rows of an
+existing Table 1 tree (``experiments/reproduce.py``'s ``<results>/<task>/``), the same
+runs that Table 1 reports, with the device each ran on. Run it on that device, so the
+saved file's name and header name the device that made the numbers.
 """
 
 from __future__ import annotations
@@ -36,6 +42,8 @@ class Args:
   eval_episodes: int = reproduce.Args.eval_episodes
   scratch: Path = Path("runs/bench_bc_dagger")
   """Where the per-task results and run directories go (replaced on each run)."""
+  from_results: Path | None = None
+  """Read the bc and dagger rows of this Table 1 tree instead of training (see above)."""
   save: bool = True
 
 
@@ -43,7 +51,7 @@ def row(task: str, name: str, data: dict, run: dict) -> list[str]:
   scores = np.asarray(data["normalized_scores"])
   returns = np.asarray(data["returns"])
   program = run["programs"][data["program"]]
-  return [task, data["label"], f"{data['steps_per_run']:,} {data['steps_unit']}",
+  return [task, data["label"], run["device"], f"{data['steps_per_run']:,} {data['steps_unit']}",
           f"{returns.mean():.0f} ± {returns.std():.0f}",
           f"{scores.mean():.2f} ± {scores.std():.2f}",
           f"{program['run_wall_s']:.0f}", f"{program['train_wall_s']:.0f}"]
@@ -55,7 +63,23 @@ def main(args: Args) -> None:
   if args.seeds < 1:
     raise ValueError("--seeds must be >= 1")
   rows, data = [], {}
+  if args.from_results is not None:
+    for task in args.tasks:  # every file checked before anything is written
+      for name in ("run.json", "bc/eval.json", "dagger/eval.json"):
+        path = args.from_results / task / name
+        if not path.is_file():
+          raise FileNotFoundError(f"{path}: not found (make it with experiments/reproduce.py "
+                                  f"--env {task}, or drop {task} from --tasks)")
   for task in args.tasks:
+    if args.from_results is not None:
+      task_dir = args.from_results / task
+      run = checkpoint.read_json(task_dir / "run.json")
+      data[task] = {"source": str(task_dir), "run": run, "methods": {}}
+      for name in ("bc", "dagger"):
+        method = checkpoint.read_json(task_dir / name / "eval.json")
+        data[task]["methods"][name] = method
+        rows.append(row(task, name, method, run))
+      continue
     base = args.scratch / task
     if base.exists():
       shutil.rmtree(base)
@@ -71,7 +95,7 @@ def main(args: Args) -> None:
       data[task]["methods"][name] = method
       rows.append(row(task, name, method, run))
   table = common.markdown_table(
-      ["task", "method", "budget per run", "return (seeds)", "normalised (seeds)",
+      ["task", "method", "device", "budget per run", "return (seeds)", "normalised (seeds)",
        "wall s (program)", "wall s (training)"], rows)
   table += (f"\n\n{args.seeds} seeds vmapped in one program per method; normalised = "
             "(return - random) / (expert - random) from the demo sidecar; mean ± std over "

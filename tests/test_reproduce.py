@@ -192,3 +192,27 @@ def test_script_refuses_to_overwrite(tmp_path):
       "--results)")
   assert (tmp_path / TASK / "reference.json").read_text() == "{}"
   assert not (tmp_path / "runs").exists()
+
+
+def bc_dagger_script():
+  spec = importlib.util.spec_from_file_location("benchmarks_bc_dagger_for_reproduce",
+                                                ROOT / "benchmarks" / "bc_dagger.py")
+  module = importlib.util.module_from_spec(spec)
+  sys.modules[spec.name] = module
+  spec.loader.exec_module(module)
+  return module
+
+
+def test_bc_dagger_table_from_results_reads_the_table1_runs(tree, capsys, tmp_path):
+  args, task_dir = tree
+  script = bc_dagger_script()
+  script.main(script.Args(tasks=(TASK,), from_results=args.results, save=False,
+                          scratch=tmp_path / "scratch"))
+  out = capsys.readouterr().out
+  assert not (tmp_path / "scratch").exists()  # nothing trained
+  for name, label in (("bc", "BC"), ("dagger", "DAgger")):
+    scores = np.asarray(read_json(task_dir / name / "eval.json")["normalized_scores"])
+    line = next(l for l in out.splitlines() if l.startswith(f"| {TASK} | {label} |"))
+    assert f"{scores.mean():.2f} ± {scores.std():.2f}" in line
+  with pytest.raises(FileNotFoundError, match="hopper/run.json: not found"):
+    script.main(script.Args(tasks=(TASK, "hopper"), from_results=args.results, save=False))
