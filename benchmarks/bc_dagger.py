@@ -18,6 +18,7 @@ saved file's name and header name the device that made the numbers.
 from __future__ import annotations
 
 import dataclasses
+import datetime
 import shutil
 import sys
 import time
@@ -55,6 +56,21 @@ def row(task: str, name: str, data: dict, run: dict) -> list[str]:
           f"{returns.mean():.0f} ± {returns.std():.0f}",
           f"{scores.mean():.2f} ± {scores.std():.2f}",
           f"{program['run_wall_s']:.0f}", f"{program['train_wall_s']:.0f}"]
+
+
+def made_on_of(data: dict) -> tuple[str, str, int]:
+  """(date, device kind, device count) of the Table 1 runs read: the latest date, and the
+  kinds joined by '+' when the tasks ran on different cards."""
+  kinds, counts, dates = set(), set(), set()
+  for task in data.values():
+    run = task["run"]  # device: "1x NVIDIA H100 80GB HBM3 (gpu)"
+    count, _, rest = run["device"].partition("x ")
+    kinds.add(rest.rsplit(" (", 1)[0])
+    counts.add(int(count))
+    if run.get("date"):
+      dates.add(run["date"])
+  date = max(dates) if dates else datetime.date.today().isoformat()  # trees made before
+  return date, "+".join(sorted(kinds)), max(counts)                   # run.json had dates
 
 
 def main(args: Args) -> None:
@@ -103,8 +119,9 @@ def main(args: Args) -> None:
             "the evaluations.")
   print(table)
   if args.save:
+    made_on = made_on_of(data) if args.from_results is not None else None
     path = common.save_results("bc_dagger", "BC and DAgger per task", table + "\n", data,
-                               "python " + " ".join(sys.argv))
+                               "python " + " ".join(sys.argv), made_on)
     print(f"saved {path}")
 
 

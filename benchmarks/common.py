@@ -38,14 +38,19 @@ def markdown_table(headers: list[str], rows: list[list]) -> str:
   return "\n".join(lines)
 
 
-def save_results(name: str, title: str, table: str, data: dict, command: str) -> Path:
-  """Writes ``benchmarks/results/<name>-<date>-<device>.{md,json}`` and returns the md path."""
+def save_results(name: str, title: str, table: str, data: dict, command: str,
+                 made_on: tuple[str, str, int] | None = None) -> Path:
+  """Writes ``benchmarks/results/<name>-<date>-<device>.{md,json}`` and returns the md path.
+
+  ``made_on``: (date, device kind, device count) of numbers this process only collects
+  (runs made earlier, elsewhere); default: today, on this process's devices."""
   RESULTS.mkdir(parents=True, exist_ok=True)
-  date = datetime.date.today().isoformat()
-  device = device_name()
+  date, device, count = made_on or (datetime.date.today().isoformat(), device_name(),
+                                    len(jax.devices()))
   stem = f"{name}-{date}-{device.replace(' ', '_')}"
-  header = (f"# {title}\n\nDate: {date}. Device: {len(jax.devices())}x {device}. "
-            f"jax {jax.__version__}, Python {platform.python_version()}.\n"
+  software = ("" if made_on else
+              f" jax {jax.__version__}, Python {platform.python_version()}.")
+  header = (f"# {title}\n\nDate: {date}. Device: {count}x {device}.{software}\n"
             f"Command: `{command}`\n\n")
   md = RESULTS / f"{stem}.md"
   md.write_text(header + table + "\n")

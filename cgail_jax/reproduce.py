@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import csv
 import dataclasses
+import datetime
 import json
 import shlex
 import shutil
@@ -276,7 +277,8 @@ def reproduce(args: Args, command: str | None = None) -> Path:
              for p in programs for m in p.methods}
   device_s = sum(timing.values())
   run = {
-      "task": args.env, "device": cli.device_description(), "commit": cli.git_commit(),
+      "task": args.env, "device": cli.device_description(),
+      "date": datetime.date.today().isoformat(), "commit": cli.git_commit(),
       "command": command or as_command(args), "args": _record(args),
       "wall_s": None, "device_s": round(device_s, 1), "device_s_note": DEVICE_S_NOTE,
       "programs": {p.name: {
