@@ -148,7 +148,7 @@ class Adversarial:
     if self.expert_density is None:
       return {}
     term = gc.policy_term(hparams.alpha, hparams.ppo.entropy_cost,
-                          self.config.generator_control.max_log_ratio)
+                          self.config.generator_control.max_log_ratio, hparams.ppo.clip_eps)
     # clip: pi's density is that of the unclipped sample, so E's must be too; tanh:
     # ppo_loss hands the term env-space densities, so E's is of the same env action
     return {"policy_term": term,

@@ -24,8 +24,9 @@ From eq. 30 to a sampled loss (c = p(s), y = pi(a|s), D_p = the paper's D = 1 - 
    the 2). On a PPO minibatch (drawn from pi_old) the surrogate is
    mean(rho * sg(g - mean g)), rho = pi_theta / pi_old and g at the current pi: at theta_old
    its gradient is the score-function estimate of grad F, in later epochs an
-   importance-weighted one. mean g is a baseline (no bias). rho is not clipped by PPO's eps,
-   as the entropy bonus is not, so that lam cancels the bonus's drift exactly.
+   importance-weighted one. mean g is a baseline (no bias). In training rho is clipped as
+   PPO clips it (6); at rho = 1, where the gradient is the estimate of grad F, clipped and
+   unclipped agree, so lam still cancels the entropy bonus's drift there.
 3. Densities. pi and E are densities of continuous actions, often > 1: the E in (0, 1] of
    eqs. 24-28 does not hold, and log E has no fixed sign or unit. g sees only the unit-free
    pi/E and, through the baseline, differences of log E between samples. The ratio is what
@@ -43,6 +44,14 @@ From eq. 30 to a sampled loss (c = p(s), y = pi(a|s), D_p = the paper's D = 1 - 
 5. Weights. The sampled loss weights a state by its visitation, as all of PPO's loss does,
    so the term's pointwise derivative is c (-lam log E - alpha y/E): eq. 19's alpha is
    alpha_p = c * alpha here. lam is PPO's entropy_cost.
+6. Trust region. Unclipped, the term ran away on Hopper (CPU, 256 envs, k = 1,
+   alpha = -0.1, 2 seeds, 1.2M steps; commit 62d19bb): |g| reaches alpha e^M ~ 15 against
+   advantages normalised to 1, and over 8 epochs x 32 minibatches the policy moved far
+   from pi_old: PPO's approx_kl, averaged over both arms, read 2.5-3.7 (the alpha = 0 arm
+   alone stays near 0.02), and the minibatches' mean log(pi/E), >= 0 in expectation for
+   pi's own actions, read -214 to -1172. The normalised score stayed at 0.01, against 0.99
+   for alpha = 0. ``adversarial`` therefore passes PPO's clip_eps: the term is PPO's
+   clipped surrogate with -c as its advantage.
 
 Stability. ``assumption_4_1`` checks the paper's region (with alpha_p = c alpha; c = 1
 unless given), which is derived for the paper's ascent flow. In the flow above the Jacobian
@@ -168,8 +177,9 @@ def control_cost(log_pi, log_expert, alpha, lam, max_log_ratio):
   return lam * (log_ratio - log_pi) - alpha * jnp.exp(log_ratio)
 
 
-def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio):
-  """u2 as a surrogate on one PPO minibatch, to be minimised (module docstring, 2-4).
+def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio,
+                 clip_eps=None):
+  """u2 as a surrogate on one PPO minibatch, to be minimised (module docstring, 2-4, 6).
 
   Args:
     log_prob: log pi_theta(a|s), differentiable, float32 [N].
@@ -178,6 +188,10 @@ def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio):
     alpha: traced gain []; 0 makes loss and gradient exactly 0.
     lam: traced [], PPO's entropy_cost.
     max_log_ratio: float, M.
+    clip_eps: PPO's clip (traced [] or float): the surrogate is PPO's pessimistic clipped
+      one, mean(max(rho c, clip(rho, 1 - eps, 1 + eps) c)) for the centred cost c, so u2
+      moves pi no further from pi_old per iteration than the advantages may. None: the
+      unclipped mean(rho c). Both have the same value and gradient at rho = 1.
 
   Returns:
     (loss, metrics) with metrics keyed ``gen_control/...``.
@@ -185,8 +199,12 @@ def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio):
   log_pi = jax.lax.stop_gradient(log_prob)
   cost = control_cost(log_pi, log_expert, alpha, lam, max_log_ratio)
   cost = jnp.where(alpha != 0, cost, 0.0)
+  centred = jax.lax.stop_gradient(cost - jnp.mean(cost))
   ratio = jnp.exp(log_prob - old_log_prob)
-  loss = jnp.mean(ratio * jax.lax.stop_gradient(cost - jnp.mean(cost)))
+  surrogate = ratio * centred
+  if clip_eps is not None:
+    surrogate = jnp.maximum(surrogate, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * centred)
+  loss = jnp.mean(surrogate)
   log_ratio = log_pi - log_expert
   metrics = {
       "gen_control/loss": loss,
@@ -198,10 +216,10 @@ def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio):
   return loss, metrics
 
 
-def policy_term(alpha, lam, max_log_ratio) -> Callable:
+def policy_term(alpha, lam, max_log_ratio, clip_eps=None) -> Callable:
   """``control_loss`` with its scalars bound: the ``policy_term`` hook of ``ppo_loss``."""
   return lambda log_prob, old_log_prob, log_expert: control_loss(
-      log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio)
+      log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio, clip_eps)
 
 
 def assumption_4_1_parts(k: float, alpha: float, lam: float, c: float = 1.0) -> dict:

@@ -259,3 +259,32 @@ def test_run_py_sweeps_alpha_with_k_and_warns_outside_assumption_4_1(capsys, tmp
   assert [(r["k"], r["alpha"], r["seed"]) for r in runs] == [(1.0, 0.0, 0), (1.0, -0.1, 0)]
   header = (tmp_path / "run" / "metrics.csv").read_text().splitlines()[0]
   assert "eval/return[k=1,alpha=-0.1,seed=0]" in header
+
+
+def test_clipped_term_stops_pulling_outside_the_trust_region_like_ppo():
+  eps = 0.2
+  log_old = jnp.zeros(6)
+  # rho = 2 (above 1 + eps) and 0.5 (below 1 - eps), each with a cost above and below the mean
+  log_rho = jnp.log(jnp.array([2.0, 2.0, 0.5, 0.5, 1.0, 1.0]))
+  log_expert = jnp.array([3.0, -3.0, -5.0, 3.0, -3.0, 3.0])
+  args = (log_expert, jnp.float32(-0.5), jnp.float32(0.1), 5.0)
+  grad = lambda clip: np.asarray(jax.grad(lambda l: gc.control_loss(
+      l, log_old, *args, clip_eps=clip)[0])(log_rho))
+  cost = np.asarray(gc.control_cost(log_rho, log_expert, *args[1:]))
+  centred = cost - cost.mean()
+  free, clipped = grad(None), grad(eps)
+  np.testing.assert_allclose(free, np.exp(np.asarray(log_rho)) * centred / 6, rtol=1e-5)
+  # PPO's rule with advantage -c: no gradient where rho has left [1 - eps, 1 + eps] in the
+  # direction the term pulls (up for c < 0, down for c > 0), the full one elsewhere
+  up = (np.asarray(log_rho) > np.log(1 + eps)) & (centred < 0)
+  down = (np.asarray(log_rho) < np.log(1 - eps)) & (centred > 0)
+  assert up.any() and down.any()  # both cases present
+  pulled_out = up | down
+  np.testing.assert_array_equal(clipped[pulled_out], 0.0)
+  np.testing.assert_allclose(clipped[~pulled_out], free[~pulled_out], rtol=1e-6)
+  # at rho = 1 (the first minibatch) clipped and unclipped agree: value and gradient
+  at_one = lambda clip: jax.value_and_grad(lambda l: gc.control_loss(
+      l, log_old, *args, clip_eps=clip)[0])(log_old)
+  (v0, g0), (v1, g1) = at_one(None), at_one(eps)
+  np.testing.assert_allclose(v1, v0, rtol=1e-6)
+  np.testing.assert_allclose(g1, g0, rtol=1e-6)
