@@ -89,23 +89,19 @@ def main(args: Args) -> None:
   for task in args.tasks:
     if args.from_results is not None:
       task_dir = args.from_results / task
-      run = checkpoint.read_json(task_dir / "run.json")
-      data[task] = {"source": str(task_dir), "run": run, "methods": {}}
-      for name in ("bc", "dagger"):
-        method = checkpoint.read_json(task_dir / name / "eval.json")
-        data[task]["methods"][name] = method
-        rows.append(row(task, name, method, run))
-      continue
-    base = args.scratch / task
-    if base.exists():
-      shutil.rmtree(base)
-    t0 = time.perf_counter()
-    task_dir = reproduce.reproduce(reproduce.Args(
-        env=task, seeds=args.seeds, bc_steps=args.bc_steps, dagger_steps=args.dagger_steps,
-        eval_episodes=args.eval_episodes, methods=("bc", "dagger"),
-        results=base / "results", runs_dir=base / "runs"))
+      record = {"source": str(task_dir)}
+    else:
+      base = args.scratch / task
+      if base.exists():
+        shutil.rmtree(base)
+      t0 = time.perf_counter()
+      task_dir = reproduce.reproduce(reproduce.Args(
+          env=task, seeds=args.seeds, bc_steps=args.bc_steps, dagger_steps=args.dagger_steps,
+          eval_episodes=args.eval_episodes, methods=("bc", "dagger"),
+          results=base / "results", runs_dir=base / "runs"))
+      record = {"wall_s": time.perf_counter() - t0}
     run = checkpoint.read_json(task_dir / "run.json")
-    data[task] = {"wall_s": time.perf_counter() - t0, "run": run, "methods": {}}
+    data[task] = {**record, "run": run, "methods": {}}
     for name in ("bc", "dagger"):
       method = checkpoint.read_json(task_dir / name / "eval.json")
       data[task]["methods"][name] = method

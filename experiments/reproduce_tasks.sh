@@ -3,10 +3,11 @@
 #   bash experiments/reproduce_tasks.sh SECONDS OUT_DIR TASK [TASK ...] [-- REPRODUCE_FLAGS]
 # Each task is its own process (their compilations, on the host's cores, overlap the
 # others' training on the card), writing results/<task>/ and the log OUT_DIR/<task>.log.
-# SECONDS bounds each process: it is killed SECONDS after its start, so pass --max-seconds
-# (per program) in REPRODUCE_FLAGS to have the programs stop themselves in time and write
-# their results. The exit status is 1 if any task failed.
-#   bash experiments/reproduce_tasks.sh 560 logs ant hopper swimmer -- --total-steps 3000000
+# SECONDS bounds each process: it is killed SECONDS after its start, so pass
+# --deadline-seconds (a little below SECONDS) in REPRODUCE_FLAGS to have the programs stop
+# themselves in time and write their results. The exit status is 1 if any task failed.
+#   bash experiments/reproduce_tasks.sh 560 logs ant hopper swimmer -- --total-steps 3000000 \
+#     --num-envs 256 --deadline-seconds 520
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/reproduce_tasks.sh SECONDS OUT_DIR TASK [TASK ...] [-- FLAGS]" >&2
