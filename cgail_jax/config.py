@@ -53,6 +53,11 @@ class RunConfig:
   bc_learning_rate: float = 1e-3
   dagger_rounds_steps: int = 500
   """BC steps per DAgger round."""
+  fixed_horizon: bool | None = None
+  """Train on episodes that always run to the 1000-step limit (Ant, Hopper, Walker2d keep
+  stepping after a fall; brax's terminate_when_unhealthy=False). Evaluation always uses the
+  standard, terminating task. Default: on for airl, whose signed reward makes ending an
+  episode early pay on a terminating task (cgail_jax/adversarial.py), off otherwise."""
   init_from_bc: int = 0
   """Warm-start the adversarial policy with this many BC steps on the demos (0: off)."""
   devices: int | None = None
@@ -78,6 +83,10 @@ class RunConfig:
   def alphas(self) -> list[float]:
     return _numbers("alpha", self.alpha)
 
+  def train_fixed_horizon(self) -> bool:
+    """Whether the training env is fixed-horizon: --fixed-horizon, else on for airl only."""
+    return self.algo == "airl" if self.fixed_horizon is None else self.fixed_horizon
+
   def generator_control(self) -> bool:
     """Whether u2 is built: some alpha != 0 (alpha = 0 alone runs the program as before)."""
     return any(a != 0 for a in self.alphas())
@@ -101,6 +110,8 @@ class RunConfig:
       raise ValueError("--init-from-bc must be >= 0")
     if self.density_steps is not None and self.density_steps < 1:
       raise ValueError("--density-steps must be >= 1")
+    if self.fixed_horizon and self.algo == "bc":
+      raise ValueError("--fixed-horizon: bc never steps an environment while training")
 
 
 def _numbers(flag: str, text: str) -> list[float]:

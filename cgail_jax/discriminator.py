@@ -17,7 +17,11 @@ each D is u1 = -k (D - 1/2) (eq. 18). k = 0 is GAIL exactly (the term is multipl
 
 Generator rewards: GAIL's is -log(1 - D) = softplus(l), positive and increasing in D.
 AIRL's logit is f(s, a, s') - log pi(a|s) with f = g(s, a) + gamma (1 - terminal) h(s')
-- h(s); the generator trains on the shaped reward f.
+- h(s); the generator trains on the shaped reward f. f is signed: where it is mostly
+negative, an episode that ends early (the agent fell) pays more than one that goes on
+(Kostrikov et al. 2019, "Discriminator-Actor-Critic", on this bias of terminal states), so
+AIRL trains on fixed-horizon episodes by default (``RunConfig.fixed_horizon``), as
+HumanCompatibleAI imitation's AIRL does on the seals tasks.
 """
 
 from __future__ import annotations

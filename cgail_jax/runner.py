@@ -66,6 +66,7 @@ def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
 
 
 def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
+  """The algorithm of ``cfg``, training on ``raw_env`` (unbatched; ``envs.make``)."""
   ppo_cfg, ppo_hp = ppo_setup(cfg)
   smoke = cfg.preset == "smoke"
   # brax computes observation_size by an eager reset (tens of seconds on a CPU): use the spec.
@@ -215,8 +216,10 @@ def run(cfg: RunConfig) -> Path:
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
-  raw_env = envs.make(cfg.env)
-  alg = build(cfg, raw_env, expert_data)
+  raw_env = envs.make(cfg.env)  # evaluation: always the standard task
+  train_env = (envs.make(cfg.env, fixed_horizon=True) if cfg.train_fixed_horizon()
+               else raw_env)
+  alg = build(cfg, train_env, expert_data)
   pairs = run_grid(cfg)
   with_alpha = cfg.generator_control()
   labels = [run_label(k, a, s, with_alpha) for k, a, s in pairs]
@@ -232,7 +235,7 @@ def run(cfg: RunConfig) -> Path:
         "args": _config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
-        "devices": num_devices,
+        "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
         "device": cli.device_description()}, force=cfg.force)
   note = runs.accelerator_note()
   if note:

@@ -32,14 +32,15 @@ class TaskSpec:
   observation_size: int
   action_size: int
   mjx: bool = True  # False: a pure-JAX probe task, with no solver settings
+  terminates: bool = False  # the episode ends when the agent falls (brax's healthy check)
 
 
 TASKS: dict[str, TaskSpec] = {
-    "ant": TaskSpec(ant.Ant, 27, 8),
+    "ant": TaskSpec(ant.Ant, 27, 8, terminates=True),
     "halfcheetah": TaskSpec(half_cheetah.Halfcheetah, 17, 6),
-    "hopper": TaskSpec(hopper.Hopper, 11, 3),
+    "hopper": TaskSpec(hopper.Hopper, 11, 3, terminates=True),
     "swimmer": TaskSpec(MJXSwimmer, 8, 2),
-    "walker2d": TaskSpec(walker2d.Walker2d, 17, 6),
+    "walker2d": TaskSpec(walker2d.Walker2d, 17, 6, terminates=True),
     # Not a paper task: a probe whose optimal policy is known, so every command runs end
     # to end on a CPU in seconds (see probe.py).
     "pointmass": TaskSpec(PointMass, 2, 2, mjx=False),
@@ -59,19 +60,25 @@ def task_spec(name: str) -> TaskSpec:
   return TASKS[name]
 
 
-def make(name: str, settings: str | solver_lib.SolverSettings = "tuned") -> Env:
+def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
+         fixed_horizon: bool = False) -> Env:
   """An unbatched MJX env for task ``name``.
 
   Args:
     name: one of ``TASKS``.
     settings: ``"tuned"`` (this project's measured choice, the default), ``"brax"`` (the
       solver settings brax ships), or explicit ``SolverSettings``.
+    fixed_horizon: on a task that ``terminates``, keep stepping after the agent falls
+      (brax's ``terminate_when_unhealthy=False``; the healthy bonus is then paid only while
+      healthy), so every episode runs to the time limit. The standard task is the default.
   """
   spec = task_spec(name)
   if not spec.mjx:
     return spec.constructor()
   if name == "swimmer":
     env = spec.constructor()
+  elif fixed_horizon and spec.terminates:
+    env = spec.constructor(backend="mjx", terminate_when_unhealthy=False)
   else:
     env = spec.constructor(backend="mjx")
   chosen = solver_lib.resolve(name, settings)
