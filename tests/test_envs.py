@@ -60,6 +60,26 @@ def test_unknown_task_is_one_line_listing_valid_names():
     assert name in message
 
 
+def test_fixed_horizon_turns_off_termination_only_where_a_task_terminates():
+  for name, spec in envs.TASKS.items():
+    if not spec.mjx or name == "swimmer":
+      continue
+    standard, fixed = envs.make(name), envs.make(name, fixed_horizon=True)
+    if spec.terminates:
+      assert standard._terminate_when_unhealthy and not fixed._terminate_when_unhealthy
+    else:
+      assert not hasattr(fixed, "_terminate_when_unhealthy")
+
+
+def test_fixed_horizon_defaults_on_for_airl_only():
+  from cgail_jax.config import RunConfig
+  assert RunConfig(algo="airl").train_fixed_horizon()
+  for algo in ("gail", "cgail", "dagger"):
+    assert not RunConfig(algo=algo).train_fixed_horizon()
+  assert RunConfig(algo="gail", fixed_horizon=True).train_fixed_horizon()
+  assert not RunConfig(algo="airl", fixed_horizon=False).train_fixed_horizon()
+
+
 def test_time_limit_truncates_and_keeps_final_observation():
   from cgail_jax.envs.probe import PointMass
   env = envs.wrap_for_training(PointMass(init_range=0.0), episode_length=3)

@@ -31,6 +31,7 @@ def snapshot(path: Path):
     (dict(k="1,x"), "expected numbers separated by commas"),
     (dict(algo="gail", k="1"), "--algo gail is k = 0"),
     (dict(seeds=0), "--seeds must be >= 1"),
+    (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
 ])
 def test_bad_values_exit_2_with_one_line(capsys, tmp_path, kwargs, message):
   out = tmp_path / "run"
