@@ -37,6 +37,10 @@ class AdversarialConfig:
   disc_updates: int = 8              # minibatch steps per iteration (imitation: 8 on Hopper)
   disc_batch_size: int = 512         # expert samples per step; as many policy samples
   generator_control: gc.GeneratorControlConfig | None = None  # u2; None: off, as before
+  # PPO trains on (r - mean) / std of the learned reward, running statistics over every
+  # rollout so far (imitation's normalize_output_layer=RunningNorm). Off for GAIL here: a
+  # centred reward is signed, and on a terminating task a negative one pays for falling.
+  normalize_reward: bool = False
 
 
 @struct.dataclass
@@ -59,6 +63,7 @@ class AdversarialState:
   ppo: TrainState
   disc_params: Any
   disc_opt_state: Any
+  reward_stats: RunningStats          # of the learned reward (used if normalize_reward)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +94,7 @@ class Adversarial:
     k_ppo, k_disc = jax.random.split(key)
     params = self.disc.init(k_disc, observation_size, action_size)
     return AdversarialState(self.ppo.init(k_ppo, observation_size), params,
-                            self.disc_optimizer.init(params))
+                            self.disc_optimizer.init(params), RunningStats.create(1))
 
   def _log_pi(self, ppo_state: TrainState, obs, action):
     """log pi(action | obs) of env actions [N, act] (rollout or expert), float32 [N]: the
@@ -163,9 +168,13 @@ class Adversarial:
     flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[3:]), traj)
     params, opt_state, disc_metrics = self.disc_step(hparams, state, flat, expert, k_disc)
     state = state.replace(disc_params=params, disc_opt_state=opt_state)
-    rewards = self.rewards(hparams, state, traj)
+    rewards = raw = self.rewards(hparams, state, traj)
+    if self.config.normalize_reward:
+      reward_stats = state.reward_stats.update(raw.reshape(-1, 1))
+      state = state.replace(reward_stats=reward_stats)
+      rewards = reward_stats.normalize(raw[..., None])[..., 0]
     ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn,
                                             **self._generator_control(hparams, traj))
     metrics = {**ppo_metrics, **disc_metrics, **episode_metrics(stats, traj),
-               "disc/reward_mean": jnp.mean(rewards)}
+               "disc/reward_mean": jnp.mean(raw)}
     return state.replace(ppo=ppo_state), metrics

@@ -58,6 +58,10 @@ class RunConfig:
   stepping after a fall; brax's terminate_when_unhealthy=False). Evaluation always uses the
   standard, terminating task. Default: on for airl, whose signed reward makes ending an
   episode early pay on a terminating task (cgail_jax/adversarial.py), off otherwise."""
+  normalize_reward: bool | None = None
+  """Give PPO the learned reward standardised by its running mean and std (HumanCompatibleAI
+  imitation's RunningNorm output layer). Default: on for airl, off otherwise: a centred
+  reward is signed, which on a terminating task pays for falling."""
   init_from_bc: int = 0
   """Warm-start the adversarial policy with this many BC steps on the demos (0: off)."""
   devices: int | None = None
@@ -87,6 +91,10 @@ class RunConfig:
     """Whether the training env is fixed-horizon: --fixed-horizon, else on for airl only."""
     return self.algo == "airl" if self.fixed_horizon is None else self.fixed_horizon
 
+  def train_normalize_reward(self) -> bool:
+    """Whether PPO sees the standardised reward: --normalize-reward, else airl only."""
+    return self.algo == "airl" if self.normalize_reward is None else self.normalize_reward
+
   def generator_control(self) -> bool:
     """Whether u2 is built: some alpha != 0 (alpha = 0 alone runs the program as before)."""
     return any(a != 0 for a in self.alphas())
@@ -112,6 +120,8 @@ class RunConfig:
       raise ValueError("--density-steps must be >= 1")
     if self.fixed_horizon and self.algo == "bc":
       raise ValueError("--fixed-horizon: bc never steps an environment while training")
+    if self.normalize_reward and self.algo in ("bc", "dagger"):
+      raise ValueError(f"--normalize-reward: {self.algo} learns no reward")
 
 
 def _numbers(flag: str, text: str) -> list[float]:

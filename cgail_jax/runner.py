@@ -85,7 +85,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
         algo="airl" if cfg.algo == "airl" else "gail",
         disc_updates=2 if smoke else cfg.disc_updates,
         disc_batch_size=64 if smoke else cfg.disc_batch_size,
-        generator_control=control), expert_data)
+        generator_control=control, normalize_reward=cfg.train_normalize_reward()),
+        expert_data)
 
     def init(key, expert):
       k_adv, k_bc, k_fit = jax.random.split(key, 3)
@@ -236,6 +237,7 @@ def run(cfg: RunConfig) -> Path:
         "observation_size": spec.observation_size, "action_size": spec.action_size,
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
+        "normalize_reward": cfg.train_normalize_reward(),
         "device": cli.device_description()}, force=cfg.force)
   note = runs.accelerator_note()
   if note:

@@ -130,3 +130,24 @@ def test_nan_stops_the_run_naming_step_and_quantity_and_keeps_last_checkpoint(tm
                     num_chunks=3, env_steps_per_chunk=10)
   chunk, tree = run.restore_checkpoint({"state": jnp.zeros(()), "key": jax.random.PRNGKey(0)})
   assert chunk == 1 and float(tree["state"]) == 1.0
+
+
+@pytest.mark.parametrize("normalize", [False, True])
+def test_reward_normalization_tracks_the_learned_reward_only_when_on(setup, normalize):
+  adv, expert = setup[:2]
+  adv = Adversarial(adv.ppo, adv.disc, AdversarialConfig("gail", (64, 64), 4, 128,
+                                                         normalize_reward=normalize),
+                    adv.expert_obs_stats)
+  hp = jax.tree.map(lambda x: x[0], hparams([0.0]))
+  state = adv.init(jax.random.PRNGKey(0), 2, 2)
+  step = jax.jit(lambda s, k: adv.train_step(hp, s, k, expert))
+  new, metrics = step(state, jax.random.PRNGKey(1))
+  stats = new.reward_stats
+  n = PPO_CONFIG.num_envs * PPO_CONFIG.unroll_length * PPO_CONFIG.num_unrolls
+  if normalize:  # one rollout merged into near-empty stats: its mean, its count
+    np.testing.assert_allclose(float(stats.mean[0]), float(metrics["disc/reward_mean"]),
+                               rtol=1e-3)
+    np.testing.assert_allclose(float(stats.count), n, rtol=1e-6)
+    assert float(stats.var[0]) > 0.0
+  else:
+    np.testing.assert_array_equal(np.asarray(stats.count), np.asarray(state.reward_stats.count))

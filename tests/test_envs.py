@@ -71,13 +71,16 @@ def test_fixed_horizon_turns_off_termination_only_where_a_task_terminates():
       assert not hasattr(fixed, "_terminate_when_unhealthy")
 
 
-def test_fixed_horizon_defaults_on_for_airl_only():
+def test_fixed_horizon_and_reward_normalization_default_on_for_airl_only():
   from cgail_jax.config import RunConfig
   assert RunConfig(algo="airl").train_fixed_horizon()
   for algo in ("gail", "cgail", "dagger"):
     assert not RunConfig(algo=algo).train_fixed_horizon()
   assert RunConfig(algo="gail", fixed_horizon=True).train_fixed_horizon()
   assert not RunConfig(algo="airl", fixed_horizon=False).train_fixed_horizon()
+  assert RunConfig(algo="airl").train_normalize_reward()
+  assert not RunConfig(algo="cgail").train_normalize_reward()
+  assert RunConfig(algo="cgail", normalize_reward=True).train_normalize_reward()
 
 
 def test_time_limit_truncates_and_keeps_final_observation():

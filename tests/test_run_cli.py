@@ -32,6 +32,7 @@ def snapshot(path: Path):
     (dict(algo="gail", k="1"), "--algo gail is k = 0"),
     (dict(seeds=0), "--seeds must be >= 1"),
     (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
+    (dict(algo="dagger", normalize_reward=True), "--normalize-reward: dagger learns no reward"),
 ])
 def test_bad_values_exit_2_with_one_line(capsys, tmp_path, kwargs, message):
   out = tmp_path / "run"
