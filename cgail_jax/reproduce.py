@@ -22,11 +22,17 @@ lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
   which the runner rounds up to whole iterations per chunk, 40 (13.1M steps) at 20 chunks,
   i.e. 320 discriminator steps where imitation takes ~19,500; lr 3e-4, 32 minibatches x 8
   epochs, a 32x4 swish policy); AIRL shares GAIL's discriminator settings where imitation
-  tuned its own (Hopper: batch 2048, 16 updates, rollout 8192); BC is 1e5 gradient steps
-  of batch 256 at lr 1e-3 (imitation: 20 epochs of batch 64 at lr 7.2e-4); DAgger is 20
-  rounds of min(num_envs, 256) envs x 200 steps (1,024,000 env steps, 500 BC steps each,
-  beta halving per round; imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
-  episodes (imitation: 50).
+  tuned its own (Hopper: batch 2048, 16 updates, rollout 8192);
+* AIRL alone trains on fixed-horizon episodes (``--fixed-horizon``: Ant, Hopper and
+  Walker2d go on after a fall, as imitation's seals tasks do) and gives PPO the learned
+  reward standardised by running statistics (``--normalize-reward``; imitation uses that
+  output normalisation for GAIL and AIRL alike, but on fixed-horizon tasks: on our
+  terminating ones a centred GAIL reward would pay for falling, so GAIL keeps the raw,
+  positive -log(1 - D) of the paper). Evaluation is the standard task for every method;
+* BC is 1e5 gradient steps of batch 256 at lr 1e-3 (imitation: 20 epochs of batch 64 at
+  lr 7.2e-4); DAgger is 20 rounds of min(num_envs, 256) envs x 200 steps (1,024,000 env
+  steps, 500 BC steps each, beta halving per round; imitation: 1e5 env steps, beta decay
+  0.7); 64 evaluation episodes (imitation: 50).
 
 The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
 GAIL, C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger
@@ -283,6 +289,8 @@ def reproduce(args: Args, command: str | None = None) -> Path:
       "wall_s": None, "device_s": round(device_s, 1), "device_s_note": DEVICE_S_NOTE,
       "programs": {p.name: {
           "methods": [m.name for m in p.methods], "config": _record(used[p.name]),
+          "fixed_horizon": used[p.name].train_fixed_horizon(),
+          "normalize_reward": used[p.name].train_normalize_reward(),
           "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),
           "train_wall_s": run_evals[p.name]["wall_s_this_session"],
           "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in programs}}
