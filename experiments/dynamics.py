@@ -22,6 +22,8 @@ import jax.numpy as jnp
 import numpy as np
 import tyro
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent))
+
 from cgail_jax import dynamics as dy
 from cgail_jax import dynamics_plots as plots
 

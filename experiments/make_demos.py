@@ -14,6 +14,8 @@ import jax
 import numpy as np
 import tyro
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 from cgail_jax import cli, demos, envs, evaluation, experts
 from cgail_jax.envs import solver as solver_lib
 

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import tyro
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 from cgail_jax import cli, report
 
 

@@ -16,6 +16,8 @@ import jax
 import numpy as np
 import tyro
 
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
 from cgail_jax import cli, envs, evaluation, experts, loop, runs
 from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
 
