@@ -26,15 +26,19 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
   chunk, env step and quantity) before anything is saved, so the last checkpoint is the
   last good state; otherwise the metrics (and ``evaluate(state, chunk)``'s) go to the CSV
   and TensorBoard and the state is checkpointed. ``max_seconds`` stops after the chunk
-  that passes it (the checkpoint lets ``--resume`` continue).
+  that passes it, or sooner: after a chunk when the next one, timed as the fastest so far
+  (evaluation and saving included), would end past it. At least one chunk runs; the
+  checkpoint lets ``--resume`` continue.
   """
   logger = runs.MetricsLogger(run)
   start = time.time()
   done = start_chunk
   bar = tqdm(total=num_chunks, initial=start_chunk, desc=desc, unit="chunk",
              dynamic_ncols=True)
+  fastest = float("inf")
   try:
     for chunk in range(start_chunk, num_chunks):
+      chunk_start = time.time()
       new_state, new_key, metrics = chunk_fn(state, key)
       env_steps = (chunk + 1) * env_steps_per_chunk
       runs.check_finite(jax.device_get(metrics),
@@ -50,8 +54,12 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
       bar.update(1)
       if postfix_key and postfix_key in row:
         bar.set_postfix({postfix_key.split("/")[-1]: f"{row[postfix_key]:.4g}"})
-      if max_seconds is not None and time.time() - start > max_seconds:
-        bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} reached")
+      fastest = min(fastest, time.time() - chunk_start)
+      elapsed = time.time() - start
+      if max_seconds is not None and done < num_chunks and (
+          elapsed + fastest > max_seconds):
+        reached = "reached" if elapsed > max_seconds else "would be passed by the next chunk"
+        bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} {reached}")
         break
   finally:
     bar.close()

@@ -396,7 +396,10 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       "it does not; —: no curves.",
   ]
   runs = [f"- {t}: device {tr.run.get('device', '?')}, wall {tr.run.get('wall_s', '?')} s, "
-          f"commit {tr.run.get('commit', '?')}" for t, tr in results.items() if tr.run]
+          f"commit {tr.run.get('commit', '?')}"
+          + ("" if tr.run.get("complete", True) else
+             " (incomplete: stopped before all its programs ran)")
+          for t, tr in results.items() if tr.run]
   if runs:
     parts += ["", "# Runs", "", *runs]
   return "\n".join(parts) + "\n"

@@ -41,7 +41,9 @@ env steps, rounds x envs x 200); one shared flag would hand BC 1e7 gradient step
 
 Written (the layout ``cgail_jax/report.py`` reads)::
 
-    <results>/<task>/run.json      task, device, commit, command, wall_s, device_s, configs
+    <results>/<task>/run.json      task, device, commit, command, wall_s, device_s, configs,
+                                   complete (false while programs remain: the tree is
+                                   rewritten after each program)
     <results>/<task>/reference.json  random and expert return mean/std (demo sidecar)
     <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
                                                        airl bc dagger
@@ -258,12 +260,18 @@ def _record(obj) -> dict:
 
 
 def reproduce(args: Args, command: str | None = None) -> Path:
-  """Checks, runs every program, writes ``<results>/<env>/``; returns that directory."""
+  """Checks, runs every program, writes ``<results>/<env>/``; returns that directory.
+
+  The tree is rewritten after each program (``run.json`` has ``"complete": false`` and
+  lists the programs done until the last one ends), so a process killed mid-task loses
+  only the program it was running.
+  """
   started = time.time()
   programs = plan(args)
   check(args, programs)
   ref = reference(args.env)
-  run_evals, timing, used = {}, {}, {}
+  done, run_evals, timing, used = [], {}, {}, {}
+  task_dir = None
   for p in sorted(programs, key=lambda p: RUN_ORDER.index(p.name)):
     t0 = time.time()
     config = dataclasses.replace(p.config, max_seconds=program_seconds(args, t0 - started))
@@ -271,7 +279,17 @@ def reproduce(args: Args, command: str | None = None) -> Path:
     used[p.name] = config
     run_evals[p.name] = json.loads((run_dir / "eval.json").read_text())
     timing[p.name] = time.time() - t0
+    done.append(p)
+    task_dir, written, run = write_tree(args, ref, done, run_evals, timing, used, started,
+                                        command, complete=len(done) == len(programs))
+  print(summary(args.env, ref, written, run))
+  return task_dir
 
+
+def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timing: dict,
+               used: dict, started: float, command: str | None, complete: bool):
+  """Writes ``<results>/<env>/`` for the programs ``done`` (staged, then moved into place,
+  replacing the tree; ``check`` allowed that); returns (task_dir, written, run)."""
   task_dir = args.results / args.env
   staging = runs_dir(args) / "_results"
   if staging.exists():
@@ -280,28 +298,26 @@ def reproduce(args: Args, command: str | None = None) -> Path:
   (staging / "reference.json").write_text(json.dumps(
       {**ref, "source": str(demos.sidecar_path(demos.demo_path(args.env)))}, indent=2) + "\n")
   written = {m.name: write_method(staging, m, p, run_evals[p.name])
-             for p in programs for m in p.methods}
-  device_s = sum(timing.values())
+             for p in done for m in p.methods}
   run = {
       "task": args.env, "device": cli.device_description(),
       "date": datetime.date.today().isoformat(), "commit": cli.git_commit(),
-      "command": command or as_command(args), "args": _record(args),
-      "wall_s": None, "device_s": round(device_s, 1), "device_s_note": DEVICE_S_NOTE,
+      "command": command or as_command(args), "args": _record(args), "complete": complete,
+      "wall_s": round(time.time() - started, 1),
+      "device_s": round(sum(timing.values()), 1), "device_s_note": DEVICE_S_NOTE,
       "programs": {p.name: {
           "methods": [m.name for m in p.methods], "config": _record(used[p.name]),
           "fixed_horizon": used[p.name].train_fixed_horizon(),
           "normalize_reward": used[p.name].train_normalize_reward(),
           "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),
           "train_wall_s": run_evals[p.name]["wall_s_this_session"],
-          "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in programs}}
-  if task_dir.exists():
-    shutil.rmtree(task_dir)  # check() allowed it: --force
-  task_dir.parent.mkdir(parents=True, exist_ok=True)
-  run["wall_s"] = round(time.time() - started, 1)
+          "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in done}}
   (staging / "run.json").write_text(json.dumps(run, indent=2) + "\n")
+  if task_dir.exists():
+    shutil.rmtree(task_dir)
+  task_dir.parent.mkdir(parents=True, exist_ok=True)
   shutil.move(str(staging), str(task_dir))
-  print(summary(args.env, ref, written, run))
-  return task_dir
+  return task_dir, written, run
 
 
 def as_command(args: Args) -> str:

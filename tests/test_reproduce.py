@@ -117,7 +117,8 @@ def test_run_json_records_the_reproduction(tree):
   assert run["task"] == TASK and run["command"] == "pytest"
   assert "device" in run["device_s_note"] and run["device"] and run["commit"]
   programs = run["programs"]
-  assert list(programs) == ["cgail", "airl", "bc", "dagger"]
+  assert list(programs) == ["bc", "dagger", "airl", "cgail"]  # the order they ran
+  assert run["complete"] is True
   assert run["device_s"] == pytest.approx(sum(p["run_wall_s"] for p in programs.values()),
                                           abs=0.5)
   assert 0 < run["device_s"] <= run["wall_s"]
@@ -216,3 +217,25 @@ def test_bc_dagger_table_from_results_reads_the_table1_runs(tree, capsys, tmp_pa
     assert f"{scores.mean():.2f} ± {scores.std():.2f}" in line
   with pytest.raises(FileNotFoundError, match="hopper/run.json: not found"):
     script.main(script.Args(tasks=(TASK, "hopper"), from_results=args.results, save=False))
+
+
+def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypatch):
+  real_run, calls = reproduce.runner.run, []
+
+  def run_then_die(config):
+    calls.append(config.algo)
+    if len(calls) == 2:
+      raise KeyboardInterrupt  # as a timeout's kill would end the process
+    return real_run(config)
+
+  monkeypatch.setattr(reproduce.runner, "run", run_then_die)
+  args = tiny(tmp_path, methods=("bc", "dagger"), bc_steps=200)
+  with pytest.raises(KeyboardInterrupt):
+    reproduce.reproduce(args, command="pytest")
+  task_dir = args.results / TASK
+  run = read_json(task_dir / "run.json")
+  assert calls == ["bc", "dagger"] and run["complete"] is False
+  assert list(run["programs"]) == ["bc"]
+  assert {d.name for d in task_dir.iterdir() if d.is_dir()} == {"bc"}
+  assert len(read_json(task_dir / "bc" / "eval.json")["returns"]) == SEEDS
+  assert "(incomplete" in report.render_report(report.load_results(args.results))
