@@ -11,7 +11,8 @@
 # Measured (2026-12-14, one H100, results/README.md): five tasks side by side were far
 # slower than one alone. Each program's evaluation after a chunk steps a few hundred envs,
 # latency-bound, and under five processes' time-slicing a chunk of BC took 7 s (Ant) to
-# 52 s (Walker2d), DAgger's first on Hopper 127 s; only Swimmer finished in 510 s. Hopper's C-GAIL/GAIL program alone (20
+# 54 s (HalfCheetah) on average, DAgger's first on Hopper 127 s; only Swimmer finished
+# in 510 s. Hopper's C-GAIL/GAIL program alone (20
 # runs x 2M steps) took 119 s. Prefer one task, or two, per device command.
 set -u
 if [ $# -lt 3 ]; then
