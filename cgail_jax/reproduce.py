@@ -109,11 +109,13 @@ class Args:
   force: bool = False
   """Replace an existing <results>/<env>/ (all of it, whatever --methods) and run dirs."""
   max_seconds: float | None = None
-  """Per program: stop after the chunk that passes this wall time."""
+  """Per program: stop after the chunk that passes this wall time, or before one that would
+  (timed by the fastest chunk so far)."""
   deadline_seconds: float | None = None
-  """Whole task: each program also stops after the chunk that passes this many seconds
-  from the start less DEADLINE_MARGIN_S (its last chunk, evaluation and the writing), so a
-  task fits one device command; the cheap programs (bc, dagger, airl) run first."""
+  """Whole task: each program's --max-seconds is also cut to this many seconds from the
+  start less DEADLINE_MARGIN_S (the writing, and slack), so a task aims at one device
+  command; the cheap programs (bc, dagger, airl) run first. A program always runs one
+  chunk, so a late one can still overrun; the tree written after each program stays."""
 
 
 class Method(NamedTuple):

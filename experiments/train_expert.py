@@ -54,7 +54,8 @@ class Args:
   save_expert: Path | None = None
   """Also write the final expert here, e.g. data/experts/hopper (refused if present, unless --force)."""
   max_seconds: float | None = None
-  """Stop after the chunk that passes this wall time; --resume continues."""
+  """Stop after the chunk that passes this wall time, or before one that would (timed by the
+  fastest chunk so far); --resume continues."""
   force: bool = False
   """Replace an existing --out run directory or --save-expert directory."""
   keep: str = "best"
