@@ -273,7 +273,6 @@ def reproduce(args: Args, command: str | None = None) -> Path:
   check(args, programs)
   ref = reference(args.env)
   done, run_evals, timing, used = [], {}, {}, {}
-  task_dir = None
   for p in sorted(programs, key=lambda p: RUN_ORDER.index(p.name)):
     t0 = time.time()
     config = dataclasses.replace(p.config, max_seconds=program_seconds(args, t0 - started))

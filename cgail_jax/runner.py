@@ -218,8 +218,8 @@ def run(cfg: RunConfig) -> Path:
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
   raw_env = envs.make(cfg.env)  # evaluation: always the standard task
-  train_env = (envs.make(cfg.env, fixed_horizon=True) if cfg.train_fixed_horizon()
-               else raw_env)
+  train_env = (envs.make(cfg.env, fixed_horizon=True)
+               if cfg.train_fixed_horizon() and spec.terminates else raw_env)
   alg = build(cfg, train_env, expert_data)
   pairs = run_grid(cfg)
   with_alpha = cfg.generator_control()
