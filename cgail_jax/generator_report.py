@@ -28,8 +28,7 @@ import numpy as np
 
 from cgail_jax import checkpoint, cli, envs, runner
 from cgail_jax.config import RunConfig
-
-LAST_FRACTION = 0.2
+from cgail_jax.report import LAST_FRACTION, last_part, oscillation  # noqa: F401 (shared)
 _RUN = RunConfig()
 
 
@@ -64,16 +63,6 @@ def alphas(args: Args) -> list[float]:
     raise ValueError(f"--alpha {args.alpha}: needs 0 (the discriminator-only arm) and at "
                      "least one other value")
   return values
-
-
-def last_part(steps: np.ndarray) -> np.ndarray:
-  """Mask of the evaluations in the last ``LAST_FRACTION`` of training."""
-  return steps >= (1.0 - LAST_FRACTION) * steps.max()
-
-
-def oscillation(steps: np.ndarray, scores: np.ndarray) -> float:
-  """Population std of ``scores`` over ``last_part(steps)``."""
-  return float(scores[last_part(steps)].std())
 
 
 def per_run(run_dir: Path, run_eval: dict, with_alpha: bool) -> list[dict]:

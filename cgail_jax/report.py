@@ -14,7 +14,11 @@ Statistics of one (task, method) cell, over its S seeds:
   * IQM: rliable's ``aggregate_iqm``, ``scipy.stats.trim_mean(x, 0.25)`` over all scores,
     which cuts ``int(0.25 * S)`` from each end: 1 of 5 (the mean of the middle 3), 0 of 3;
   * a 95% percentile-bootstrap CI of the IQM, seeds resampled within each task (stratified,
-    rliable's ``task_bootstrap=False``), 10000 draws from a fixed seed. Own code rather than
+    rliable's ``task_bootstrap=False``), 10000 draws from a fixed seed;
+  * oscillation (the paper's "smaller range of oscillations", issue 8's measure): per seed,
+    the population std of the normalised curve over its evaluations in the last
+    ``LAST_FRACTION`` of training (env steps >= 0.8 x its last evaluation's), then the
+    mean over seeds. Own code rather than
     ``rliable.library.get_interval_estimates``: that module imports ``arch``, which fails to
     import against pandas 3 here, and one code path keeps the CI independent of that.
 """
@@ -43,6 +47,7 @@ TASK_NAMES = {"ant": "Ant", "halfcheetah": "Half Cheetah", "hopper": "Hopper",
 CURVE_COLUMNS = ("seed", "env_steps", "wall_s", "return")
 FIGURE_METHODS = ("cgail", "gail")
 THRESHOLD = 0.9
+LAST_FRACTION = 0.2
 BOOTSTRAP_REPS = 10_000
 BOOTSTRAP_SEED = 0
 CI_SIZE = 0.95
@@ -271,6 +276,27 @@ def mean_curve(curves: Curves, ref: Reference, where: str = "curves") -> MeanCur
                    norm.min(0), norm.max(0))
 
 
+def last_part(steps: np.ndarray) -> np.ndarray:
+  """Mask of the evaluations in the last ``LAST_FRACTION`` of training."""
+  return steps >= (1.0 - LAST_FRACTION) * steps.max()
+
+
+def oscillation(steps: np.ndarray, scores: np.ndarray) -> float:
+  """Population std of ``scores`` over ``last_part(steps)``."""
+  return float(scores[last_part(steps)].std())
+
+
+def seed_oscillations(curves: Curves, ref: Reference) -> np.ndarray:
+  """``oscillation`` of each seed's normalised curve, float64 [S] in seed order."""
+  out = []
+  for s in np.unique(curves.seed):
+    rows = curves.seed == s
+    order = np.argsort(curves.env_steps[rows])
+    out.append(oscillation(curves.env_steps[rows][order],
+                           normalize(ref, curves.returns[rows][order])))
+  return np.asarray(out)
+
+
 def first_sustained_crossing(env_steps: np.ndarray, wall_s: np.ndarray, values: np.ndarray,
                              threshold: float = THRESHOLD) -> Crossing:
   """The first evaluation i with values[j] > threshold for every j >= i; all [T]."""
@@ -372,6 +398,23 @@ def learning_speed_markdown(results: dict[str, TaskResults], threshold: float = 
   return _md_table(header, rows)
 
 
+def oscillation_markdown(results: dict[str, TaskResults]) -> str:
+  """Cells "mean ± std over seeds" of each seed's ``oscillation``."""
+  header = ["Method", *(TASK_NAMES.get(t, t) for t in results)]
+  rows = []
+  for name, label in _rows(results).items():
+    cells = []
+    for tr in results.values():
+      m = tr.methods.get(name)
+      if m is None or m.curves is None:
+        cells.append("—")
+        continue
+      o = seed_oscillations(m.curves, tr.reference)
+      cells.append(f"{_fmt(o.mean(), 3)} ± {_fmt(o.std(), 3)}")
+    rows.append([label, *cells])
+  return _md_table(header, rows)
+
+
 def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD) -> str:
   """The whole table1.md."""
   seed_counts = sorted({len(m.seeds) for tr in results.values() for m in tr.methods.values()})
@@ -393,7 +436,13 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       "Seed-mean normalised curve (curves.csv) at the env steps all seeds evaluated at; the "
       "first evaluation after which it stays above the threshold to the last one. wall s: "
       "seed mean. BC's are counted in gradient steps (it takes no environment steps). never: "
-      "it does not; —: no curves.",
+      "it does not; —: no curves.", "",
+      f"# Oscillation: std of the normalised score over the last {LAST_FRACTION:.0%} of "
+      "training", "",
+      oscillation_markdown(results), "",
+      "Per seed, the population std of its normalised curve over the evaluations at env steps "
+      f">= {1 - LAST_FRACTION:g} x its last one; mean ± std over seeds. With few evaluations "
+      "per run it rests on few points (at 10 chunks, the last 2 or 3).",
   ]
   runs = [f"- {t}: device {tr.run.get('device', '?')}, wall {tr.run.get('wall_s', '?')} s, "
           f"commit {tr.run.get('commit', '?')}"

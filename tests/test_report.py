@@ -148,6 +148,27 @@ def test_learning_speed_table(written):
   assert table["BC"] == ["—", "4,000 gradient steps (42 s)"]  # not env steps
 
 
+def test_oscillation_table(written):
+  table = section(written[2][0].read_text(), "Oscillation")
+  # last 20%: steps >= 0.8 x 5000, i.e. 4000 and 5000; a seed's offset is constant, so
+  # every seed's std is the design curve's there
+  k2 = float(np.std(K2_CURVE[-2:]))
+  gail = float(np.std(GAIL_CURVE[-2:]))
+  assert (k2, gail) == pytest.approx((0.04, 0.025))
+  assert table["C-GAIL k=2"] == [f"{k2:.3f} ± 0.000"] * 2
+  assert table["GAIL"] == [f"{gail:.3f} ± 0.000"] * 2
+  assert table["C-GAIL k=0.1"] == ["—", "—"]  # no curves
+
+
+def test_seed_oscillations_sort_by_steps_and_split_by_seed():
+  ref = report.Reference(0.0, 1.0, 1.0, 1.0)
+  curves = report.Curves(seed=np.array([1, 1, 1, 0, 0, 0]),
+                         env_steps=np.array([10, 0, 5, 0, 10, 9]),
+                         wall_s=np.zeros(6), returns=np.array([1.0, 7.0, 0.5, 3.0, 0.2, 0.6]))
+  # seed 0: steps >= 8 are 9 and 10 -> std(0.6, 0.2); seed 1: only 10 -> 0
+  np.testing.assert_allclose(report.seed_oscillations(curves, ref), [0.2, 0.0], atol=1e-12)
+
+
 def test_figure_is_a_png(written):
   png = written[2][1].read_bytes()
   assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
