@@ -51,6 +51,10 @@ class RunConfig:
   """Expert (and policy) samples per discriminator step."""
   bc_batch_size: int = 256
   bc_learning_rate: float = 1e-3
+  bc_entropy_weight: float = 1e-3
+  """BC's (and DAgger's) entropy bonus on the policy (imitation's BC default, 1e-3)."""
+  bc_l2_weight: float = 0.0
+  """BC's (and DAgger's) L2 penalty on the policy parameters."""
   dagger_rounds_steps: int = 500
   """BC steps per DAgger round."""
   fixed_horizon: bool | None = None
@@ -115,6 +119,8 @@ class RunConfig:
         raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
     if self.total_steps is not None and self.total_steps < 1:
       raise ValueError("--total-steps must be >= 1")
+    if self.bc_entropy_weight < 0 or self.bc_l2_weight < 0:
+      raise ValueError("--bc-entropy-weight and --bc-l2-weight must be >= 0")
     if self.init_from_bc < 0:
       raise ValueError("--init-from-bc must be >= 0")
     if self.density_steps is not None and self.density_steps < 1:

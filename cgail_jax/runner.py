@@ -72,7 +72,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
   # brax computes observation_size by an eager reset (tens of seconds on a CPU): use the spec.
   obs_size, act_size = envs.TASKS[cfg.env].observation_size, raw_env.action_size
   bc = BC.create(BCConfig.from_ppo(ppo_cfg, batch_size=cfg.bc_batch_size), act_size)
-  bc_hp = BCHParams(learning_rate=cfg.bc_learning_rate)
+  bc_hp = BCHParams(learning_rate=cfg.bc_learning_rate, entropy_weight=cfg.bc_entropy_weight,
+                   l2_weight=cfg.bc_l2_weight)
 
   if cfg.algo in ("gail", "cgail", "airl"):
     ppo = PPO.create(ppo_cfg, envs.wrap_for_training(raw_env), act_size)

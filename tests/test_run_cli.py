@@ -33,6 +33,7 @@ def snapshot(path: Path):
     (dict(seeds=0), "--seeds must be >= 1"),
     (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
     (dict(algo="dagger", normalize_reward=True), "--normalize-reward: dagger learns no reward"),
+    (dict(algo="bc", bc_l2_weight=-1.0), "--bc-l2-weight must be >= 0"),
 ])
 def test_bad_values_exit_2_with_one_line(capsys, tmp_path, kwargs, message):
   out = tmp_path / "run"

@@ -53,3 +53,15 @@ def test_chunk_return_is_weighted_by_episodes():
   assert row["env/episodes"] == pytest.approx(1.0) and row["x"] == pytest.approx(2.0)
   none = runs.host_scalars({"env/episode_return": np.zeros(3), "env/episodes": np.zeros(3)})
   assert np.isnan(none["env/episode_return"])
+
+
+def test_bc_regularisation_flags_reach_bc_and_dagger():
+  from cgail_jax import demos, envs
+  raw = envs.make("pointmass")
+  expert = demos.load("pointmass").replace(meta={})
+  for algo in ("bc", "dagger"):
+    cfg = RunConfig(env="pointmass", algo=algo, bc_entropy_weight=0.25, bc_l2_weight=0.5,
+                    bc_learning_rate=2e-3, preset="smoke")
+    hp = runner.build(cfg, raw, expert).hparams(0.0)
+    bc_hp = hp if algo == "bc" else hp.bc
+    assert (bc_hp.learning_rate, bc_hp.entropy_weight, bc_hp.l2_weight) == (2e-3, 0.25, 0.5)
