@@ -28,7 +28,7 @@ import numpy as np
 
 from cgail_jax import checkpoint, cli, envs, runner
 from cgail_jax.config import RunConfig
-from cgail_jax.report import LAST_FRACTION, last_part, oscillation  # noqa: F401 (shared)
+from cgail_jax.report import last_part, oscillation  # the measure Table 1's report uses
 _RUN = RunConfig()
 
 

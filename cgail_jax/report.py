@@ -14,13 +14,13 @@ Statistics of one (task, method) cell, over its S seeds:
   * IQM: rliable's ``aggregate_iqm``, ``scipy.stats.trim_mean(x, 0.25)`` over all scores,
     which cuts ``int(0.25 * S)`` from each end: 1 of 5 (the mean of the middle 3), 0 of 3;
   * a 95% percentile-bootstrap CI of the IQM, seeds resampled within each task (stratified,
-    rliable's ``task_bootstrap=False``), 10000 draws from a fixed seed;
+    rliable's ``task_bootstrap=False``), 10000 draws from a fixed seed. Own code rather than
+    ``rliable.library.get_interval_estimates``: that module imports ``arch``, which fails to
+    import against pandas 3 here, and one code path keeps the CI independent of that;
   * oscillation (the paper's "smaller range of oscillations", issue 8's measure): per seed,
     the population std of the normalised curve over its evaluations in the last
     ``LAST_FRACTION`` of training (env steps >= 0.8 x its last evaluation's), then the
-    mean over seeds. Own code rather than
-    ``rliable.library.get_interval_estimates``: that module imports ``arch``, which fails to
-    import against pandas 3 here, and one code path keeps the CI independent of that.
+    mean over seeds.
 """
 
 from __future__ import annotations
@@ -290,10 +290,8 @@ def seed_oscillations(curves: Curves, ref: Reference) -> np.ndarray:
   """``oscillation`` of each seed's normalised curve, float64 [S] in seed order."""
   out = []
   for s in np.unique(curves.seed):
-    rows = curves.seed == s
-    order = np.argsort(curves.env_steps[rows])
-    out.append(oscillation(curves.env_steps[rows][order],
-                           normalize(ref, curves.returns[rows][order])))
+    rows = curves.seed == s  # the std needs no order: last_part is a mask
+    out.append(oscillation(curves.env_steps[rows], normalize(ref, curves.returns[rows])))
   return np.asarray(out)
 
 

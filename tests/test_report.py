@@ -160,7 +160,7 @@ def test_oscillation_table(written):
   assert table["C-GAIL k=0.1"] == ["—", "—"]  # no curves
 
 
-def test_seed_oscillations_sort_by_steps_and_split_by_seed():
+def test_seed_oscillations_split_by_seed_in_any_row_order():
   ref = report.Reference(0.0, 1.0, 1.0, 1.0)
   curves = report.Curves(seed=np.array([1, 1, 1, 0, 0, 0]),
                          env_steps=np.array([10, 0, 5, 0, 10, 9]),
