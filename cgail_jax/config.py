@@ -9,6 +9,14 @@ from typing import Literal
 
 ALGOS = ("gail", "cgail", "airl", "bc", "dagger")
 
+# BC's (learning rate, batch size) per task. 1e-3 x 256 everywhere but HalfCheetah, where two
+# of five seeds stayed at the random policy's level (results/cpu_probes/
+# halfcheetah_bc_seeds-2026-12-14-cpu.md); HumanCompatibleAI imitation's tuned HalfCheetah BC
+# step and batch (lr 8.06e-3, batch 64: its benchmarking/example_bc_seals_half_cheetah_best_
+# hp_eval.json) took all five to 0.98-1.00 on the CPU, and took Hopper and Walker2d below the
+# default (same file), so they stay HalfCheetah's alone.
+BC_RECIPES: dict[str, tuple[float, int]] = {"default": (1e-3, 256), "halfcheetah": (8.1e-3, 64)}
+
 
 @dataclasses.dataclass
 class RunConfig:
@@ -49,8 +57,11 @@ class RunConfig:
   """Discriminator minibatch steps per training iteration, each on a fresh expert batch."""
   disc_batch_size: int = 512
   """Expert (and policy) samples per discriminator step."""
-  bc_batch_size: int = 256
-  bc_learning_rate: float = 1e-3
+  bc_batch_size: int | None = None
+  """BC's (and DAgger's) minibatch (default: the task's, BC_RECIPES: 256, HalfCheetah 64)."""
+  bc_learning_rate: float | None = None
+  """BC's (and DAgger's) Adam step (default: the task's, BC_RECIPES: 1e-3, HalfCheetah
+  8.1e-3)."""
   bc_entropy_weight: float = 1e-3
   """BC's (and DAgger's) entropy bonus on the policy (imitation's BC default, 1e-3)."""
   bc_l2_weight: float = 0.0
@@ -100,6 +111,12 @@ class RunConfig:
     """Whether PPO sees the standardised reward: --normalize-reward, else airl only."""
     return self.algo == "airl" if self.normalize_reward is None else self.normalize_reward
 
+  def bc_recipe(self) -> tuple[float, int]:
+    """(learning rate, batch size) of BC: the flags, else the task's BC_RECIPES entry."""
+    lr, batch = BC_RECIPES.get(self.env, BC_RECIPES["default"])
+    return (lr if self.bc_learning_rate is None else self.bc_learning_rate,
+            batch if self.bc_batch_size is None else self.bc_batch_size)
+
   def generator_control(self) -> bool:
     """Whether u2 is built: some alpha != 0 (alpha = 0 alone runs the program as before)."""
     return any(a != 0 for a in self.alphas())
@@ -115,10 +132,12 @@ class RunConfig:
                        f"--algo cgail only (got --algo {self.algo}); use --alpha 0")
     for name in ("seeds", "chunks", "eval_episodes", "disc_updates", "disc_batch_size",
                  "bc_batch_size", "dagger_rounds_steps"):
-      if getattr(self, name) < 1:
+      if getattr(self, name) is not None and getattr(self, name) < 1:
         raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
     if self.total_steps is not None and self.total_steps < 1:
       raise ValueError("--total-steps must be >= 1")
+    if self.bc_learning_rate is not None and not self.bc_learning_rate > 0:
+      raise ValueError("--bc-learning-rate must be > 0")
     if self.bc_entropy_weight < 0 or self.bc_l2_weight < 0:
       raise ValueError("--bc-entropy-weight and --bc-l2-weight must be >= 0")
     if self.init_from_bc < 0:

@@ -71,8 +71,9 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
   smoke = cfg.preset == "smoke"
   # brax computes observation_size by an eager reset (tens of seconds on a CPU): use the spec.
   obs_size, act_size = envs.TASKS[cfg.env].observation_size, raw_env.action_size
-  bc = BC.create(BCConfig.from_ppo(ppo_cfg, batch_size=cfg.bc_batch_size), act_size)
-  bc_hp = BCHParams(learning_rate=cfg.bc_learning_rate, entropy_weight=cfg.bc_entropy_weight,
+  bc_lr, bc_batch = cfg.bc_recipe()
+  bc = BC.create(BCConfig.from_ppo(ppo_cfg, batch_size=bc_batch), act_size)
+  bc_hp = BCHParams(learning_rate=bc_lr, entropy_weight=cfg.bc_entropy_weight,
                    l2_weight=cfg.bc_l2_weight)
 
   if cfg.algo in ("gail", "cgail", "airl"):
@@ -80,8 +81,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
     control = None
     if cfg.generator_control():
       steps = cfg.density_steps or (SMOKE_DENSITY_STEPS if smoke else DENSITY_STEPS)
-      control = gc.GeneratorControlConfig(fit_steps=steps, batch_size=cfg.bc_batch_size,
-                                          learning_rate=cfg.bc_learning_rate, seed=cfg.seed)
+      control = gc.GeneratorControlConfig(fit_steps=steps, batch_size=bc_batch,
+                                          learning_rate=bc_lr, seed=cfg.seed)
     adv = Adversarial.create(ppo, AdversarialConfig(
         algo="airl" if cfg.algo == "airl" else "gail",
         disc_updates=2 if smoke else cfg.disc_updates,
@@ -164,6 +165,9 @@ def stack(trees):
 
 
 def _config_record(cfg: RunConfig) -> dict:
+  """config.json: the flags, with BC's task defaults written out (the exact settings)."""
+  bc_lr, bc_batch = cfg.bc_recipe()
+  cfg = dataclasses.replace(cfg, bc_learning_rate=bc_lr, bc_batch_size=bc_batch)
   return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 

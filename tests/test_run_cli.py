@@ -34,6 +34,8 @@ def snapshot(path: Path):
     (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
     (dict(algo="dagger", normalize_reward=True), "--normalize-reward: dagger learns no reward"),
     (dict(algo="bc", bc_l2_weight=-1.0), "--bc-l2-weight must be >= 0"),
+    (dict(algo="bc", bc_learning_rate=0.0), "--bc-learning-rate must be > 0"),
+    (dict(algo="dagger", bc_batch_size=0), "--bc-batch-size must be >= 1"),
 ])
 def test_bad_values_exit_2_with_one_line(capsys, tmp_path, kwargs, message):
   out = tmp_path / "run"

@@ -65,3 +65,17 @@ def test_bc_regularisation_flags_reach_bc_and_dagger():
     hp = runner.build(cfg, raw, expert).hparams(0.0)
     bc_hp = hp if algo == "bc" else hp.bc
     assert (bc_hp.learning_rate, bc_hp.entropy_weight, bc_hp.l2_weight) == (2e-3, 0.25, 0.5)
+
+
+def test_bc_settings_default_per_task_and_flags_win():
+  assert RunConfig(env="hopper").bc_recipe() == (1e-3, 256)
+  assert RunConfig(env="halfcheetah").bc_recipe() == (8.1e-3, 64)
+  assert RunConfig(env="halfcheetah", bc_learning_rate=1e-3).bc_recipe() == (1e-3, 64)
+  assert RunConfig(env="halfcheetah", bc_batch_size=256).bc_recipe() == (8.1e-3, 256)
+  record = runner._config_record(RunConfig(env="halfcheetah", algo="bc"))
+  assert (record["bc_learning_rate"], record["bc_batch_size"]) == (8.1e-3, 64)
+  from cgail_jax import demos, envs
+  cfg = RunConfig(env="pointmass", algo="bc", bc_batch_size=32, preset="smoke")
+  alg = runner.build(cfg, envs.make("pointmass"), demos.load("pointmass").replace(meta={}))
+  assert alg.hparams(0.0).learning_rate == 1e-3
+
