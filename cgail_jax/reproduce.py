@@ -307,7 +307,7 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
       "wall_s": round(time.time() - started, 1),
       "device_s": round(sum(timing.values()), 1), "device_s_note": DEVICE_S_NOTE,
       "programs": {p.name: {
-          "methods": [m.name for m in p.methods], "config": _record(used[p.name]),
+          "methods": [m.name for m in p.methods], "config": runner.config_record(used[p.name]),
           "fixed_horizon": used[p.name].train_fixed_horizon(),
           "normalize_reward": used[p.name].train_normalize_reward(),
           "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),

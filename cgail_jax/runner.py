@@ -164,7 +164,7 @@ def stack(trees):
   return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
 
 
-def _config_record(cfg: RunConfig) -> dict:
+def config_record(cfg: RunConfig) -> dict:
   """config.json: the flags, with BC's task defaults written out (the exact settings)."""
   bc_lr, bc_batch = cfg.bc_recipe()
   cfg = dataclasses.replace(cfg, bc_learning_rate=bc_lr, bc_batch_size=bc_batch)
@@ -238,7 +238,7 @@ def run(cfg: RunConfig) -> Path:
   if resume is None:
     out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{cli.timestamp()}"
     run_dir = runs.RunDir.create(out, {
-        "args": _config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
+        "args": config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),

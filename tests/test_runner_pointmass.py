@@ -72,7 +72,7 @@ def test_bc_settings_default_per_task_and_flags_win():
   assert RunConfig(env="halfcheetah").bc_recipe() == (8.1e-3, 64)
   assert RunConfig(env="halfcheetah", bc_learning_rate=1e-3).bc_recipe() == (1e-3, 64)
   assert RunConfig(env="halfcheetah", bc_batch_size=256).bc_recipe() == (8.1e-3, 256)
-  record = runner._config_record(RunConfig(env="halfcheetah", algo="bc"))
+  record = runner.config_record(RunConfig(env="halfcheetah", algo="bc"))
   assert (record["bc_learning_rate"], record["bc_batch_size"]) == (8.1e-3, 64)
   from cgail_jax import demos, envs
   cfg = RunConfig(env="pointmass", algo="bc", bc_batch_size=32, preset="smoke")
