@@ -30,9 +30,10 @@ lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
   terminating ones a centred GAIL reward would pay for falling, so GAIL keeps the raw,
   positive -log(1 - D) of the paper). Evaluation is the standard task for every method;
 * BC is 1e5 gradient steps of batch 256 at lr 1e-3, HalfCheetah's of batch 64 at 8.1e-3
-  (``config.BC_RECIPES``; imitation: 20 epochs of batch 64 at a tuned lr); DAgger is 20 rounds of min(num_envs, 256) envs x 200 steps (1,024,000 env
-  steps, 500 BC steps each, beta halving per round; imitation: 1e5 env steps, beta decay
-  0.7); 64 evaluation episodes (imitation: 50).
+  (``config.BC_RECIPES``; imitation: 20 epochs of batch 64 at a tuned lr); DAgger is 20
+  rounds of min(num_envs, 256) envs x 200 steps (1,024,000 env steps, 500 BC steps each,
+  beta halving per round; imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
+  episodes (imitation: 50).
 
 The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
 GAIL, C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger
