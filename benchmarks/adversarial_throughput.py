@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import tyro
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import common  # noqa: E402
 
 CONFIGS = ("raw", "ppo", "gail", "cgail", "sweep")

@@ -28,6 +28,7 @@ import numpy as np
 import tyro
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 import common  # noqa: E402
 
 from cgail_jax import checkpoint, cli, envs, reproduce  # noqa: E402

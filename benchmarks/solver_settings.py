@@ -19,6 +19,7 @@ import numpy as np
 import tyro
 
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
+sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent.parent))
 import common  # noqa: E402
 
 from cgail_jax import envs  # noqa: E402
