@@ -75,7 +75,6 @@ def test_bc_settings_default_per_task_and_flags_win():
   record = runner.config_record(RunConfig(env="halfcheetah", algo="bc"))
   assert (record["bc_learning_rate"], record["bc_batch_size"]) == (8.1e-3, 64)
   from cgail_jax import demos, envs
-  cfg = RunConfig(env="pointmass", algo="bc", bc_batch_size=32, preset="smoke")
+  cfg = RunConfig(env="pointmass", algo="bc", preset="smoke")  # the default entry reaches BC
   alg = runner.build(cfg, envs.make("pointmass"), demos.load("pointmass").replace(meta={}))
   assert alg.hparams(0.0).learning_rate == 1e-3
-
