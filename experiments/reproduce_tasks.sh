@@ -12,8 +12,8 @@
 # slower than one alone. Each program's evaluation after a chunk steps a few hundred envs,
 # latency-bound, and under five processes' time-slicing a chunk of BC took 7 s (Ant) to
 # 54 s (HalfCheetah) on average, DAgger's first on Hopper 127 s; only Swimmer finished
-# in 510 s. Hopper's C-GAIL/GAIL program alone (20
-# runs x 2M steps) took 119 s. Prefer one task, or two, per device command.
+# in 510 s. Hopper's C-GAIL/GAIL program alone (20 runs x 2M steps) took 119 s. Prefer
+# one task, or two, per device command.
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/reproduce_tasks.sh SECONDS OUT_DIR TASK [TASK ...] [-- FLAGS]" >&2
