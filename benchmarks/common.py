@@ -38,9 +38,20 @@ def markdown_table(headers: list[str], rows: list[list]) -> str:
   return "\n".join(lines)
 
 
+def _unused_stem(stem: str) -> str:
+  """``stem``, or ``stem-2``, ``stem-3``, ...: the first with neither .md nor .json in
+  RESULTS, so a second run on the same day and device keeps the first one's files."""
+  candidate, n = stem, 1
+  while (RESULTS / f"{candidate}.md").exists() or (RESULTS / f"{candidate}.json").exists():
+    n += 1
+    candidate = f"{stem}-{n}"
+  return candidate
+
+
 def save_results(name: str, title: str, table: str, data: dict, command: str,
                  made_on: tuple[str, str, int] | None = None) -> Path:
-  """Writes ``benchmarks/results/<name>-<date>-<device>.{md,json}`` and returns the md path.
+  """Writes ``benchmarks/results/<name>-<date>-<device>.{md,json}`` (``-2``, ``-3``, ...
+  appended when that name is taken) and returns the md path.
 
   ``made_on``: (date, device kind, device count) of numbers this process only collects
   (runs made earlier, elsewhere); default: today, on this process's devices."""
@@ -48,6 +59,7 @@ def save_results(name: str, title: str, table: str, data: dict, command: str,
   date, device, count = made_on or (datetime.date.today().isoformat(), device_name(),
                                     len(jax.devices()))
   stem = f"{name}-{date}-{device.replace(' ', '_')}"
+  stem = _unused_stem(stem)
   software = ("" if made_on else
               f" jax {jax.__version__}, Python {platform.python_version()}.")
   header = (f"# {title}\n\nDate: {date}. Device: {count}x {device}.{software}\n"

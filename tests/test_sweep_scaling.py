@@ -56,3 +56,15 @@ def test_more_devices_than_jax_sees_exits_2_from_the_command_line():
   errors = [l for l in proc.stderr.splitlines() if l.startswith("error:")]
   assert errors == ["error: --device-counts 1,8: 8 devices asked for, JAX sees 4 device(s)"]
   assert "RESULT" not in proc.stdout
+
+
+def test_saving_twice_on_one_day_and_device_keeps_the_first_files(tmp_path, monkeypatch):
+  sys.path.insert(0, str(ROOT / "benchmarks"))
+  import common
+  monkeypatch.setattr(common, "RESULTS", tmp_path)
+  first = common.save_results("probe", "Probe", "| a |\n", {"n": 1}, "python probe.py")
+  second = common.save_results("probe", "Probe", "| b |\n", {"n": 2}, "python probe.py")
+  assert first != second and second.name == first.name.replace(".md", "-2.md")
+  assert "| a |" in first.read_text() and "| b |" in second.read_text()
+  assert '"n": 1' in first.with_suffix(".json").read_text()
+  assert '"n": 2' in second.with_suffix(".json").read_text()
