@@ -53,23 +53,34 @@ def row(task: str, name: str, data: dict, run: dict) -> list[str]:
   scores = np.asarray(data["normalized_scores"])
   returns = np.asarray(data["returns"])
   program = run["programs"][data["program"]]
-  return [task, data["label"], run["device"], f"{data['steps_per_run']:,} {data['steps_unit']}",
+  return [task, data["label"], program_device(run, data),
+          f"{data['steps_per_run']:,} {data['steps_unit']}",
           f"{returns.mean():.0f} ± {returns.std():.0f}",
           f"{scores.mean():.2f} ± {scores.std():.2f}",
           f"{program['run_wall_s']:.0f}", f"{program['train_wall_s']:.0f}"]
 
 
+def program_device(run: dict, method: dict) -> str:
+  """The device of the program that made ``method`` (eval.json): its own entry's in a
+  tree merged from several runs (experiments/merge_results.py), else the run's."""
+  return run["programs"][method["program"]].get("device") or run["device"]
+
+
 def made_on_of(data: dict) -> tuple[str, str, int]:
   """(date, device kind, device count) of the Table 1 runs read: the latest date, and the
-  kinds joined by '+' when the tasks ran on different cards."""
+  kinds joined by '+' when the programs ran on different cards."""
   kinds, counts, dates = set(), set(), set()
   for task in data.values():
-    run = task["run"]  # device: "1x NVIDIA H100 80GB HBM3 (gpu)"
-    count, _, rest = run["device"].partition("x ")
-    kinds.add(rest.rsplit(" (", 1)[0])
-    counts.add(int(count))
-    if run.get("date"):
-      dates.add(run["date"])
+    run = task["run"]
+    for method in task["methods"].values():
+      program = run["programs"][method["program"]]
+      device = program_device(run, method)  # "1x NVIDIA H100 80GB HBM3 (gpu)"
+      count, _, rest = device.partition("x ")
+      kinds.add(rest.rsplit(" (", 1)[0])
+      counts.add(int(count))
+      date = program.get("date") or run.get("date")
+      if date:
+        dates.add(date)
   date = max(dates) if dates else datetime.date.today().isoformat()  # trees made before
   return date, "+".join(sorted(kinds)), max(counts)                   # run.json had dates
 

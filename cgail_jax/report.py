@@ -77,6 +77,9 @@ class MethodResult(NamedTuple):
   seeds: np.ndarray      # int64 [S]
   returns: np.ndarray    # float64 [S], per-seed final mean evaluation return
   curves: Curves | None  # None where curves.csv is absent
+  cut: tuple[int, int] | None = None
+  """(evaluations in curves.csv, chunks its program asked for) where the run stopped
+  before its last chunk (a time limit), from run.json; None: it ran them all, or unknown."""
 
 
 class TaskResults(NamedTuple):
@@ -205,8 +208,20 @@ def load_task(task_dir: Path) -> TaskResults:
   run = _read_json(run_path) if run_path.exists() else None
   found = [load_method(d) for d in sorted(task_dir.iterdir())
            if d.is_dir() and not d.name.startswith((".", "_"))]
+  found = [m._replace(cut=_cut(m, task_dir, run)) for m in found]
   methods = {m.name: m for m in sorted(found, key=method_order)}
   return TaskResults(task_dir.name, reference, methods, run)
+
+
+def _cut(m: MethodResult, task_dir: Path, run: dict | None) -> tuple[int, int] | None:
+  """``MethodResult.cut``: its program's chunks (run.json) against the evaluations done."""
+  program = _read_json(task_dir / m.name / "eval.json").get("program")
+  config = ((run or {}).get("programs", {}).get(program) or {}).get("config") or {}
+  chunks = config.get("chunks")
+  if m.curves is None or not isinstance(chunks, int) or isinstance(chunks, bool):
+    return None
+  done = len(np.unique(m.curves.env_steps))
+  return (done, chunks) if done < chunks else None
 
 
 def _is_task_dir(d: Path) -> bool:
@@ -337,9 +352,29 @@ def table1_markdown(results: dict[str, TaskResults]) -> str:
     for tr in results.values():
       m = tr.methods.get(name)
       cells.append("—" if m is None else
-                   f"{_fmt(m.returns.mean(), 0)} ± {_fmt(m.returns.std(), 0)}")
+                   f"{_fmt(m.returns.mean(), 0)} ± {_fmt(m.returns.std(), 0)}{_mark(m)}")
     rows.append([label, *cells])
   return _md_table(header, rows)
+
+
+CUT_MARK = " †"
+
+
+def _mark(m: MethodResult) -> str:
+  return CUT_MARK if m.cut else ""
+
+
+def cut_lines(results: dict[str, TaskResults]) -> list[str]:
+  """One line per task with runs stopped before their last chunk: which, and where."""
+  lines = []
+  for task, tr in results.items():
+    cut = [m for m in tr.methods.values() if m.cut]
+    if cut:
+      parts = [f"{m.label} after {m.cut[0]} of {m.cut[1]} chunks "
+               f"({int(m.curves.env_steps.max()):,} "
+               f"{'gradient' if m.method == 'bc' else 'env'} steps)" for m in cut]
+      lines.append(f"- {TASK_NAMES.get(task, task)}: " + "; ".join(parts))
+  return lines
 
 
 def normalized_markdown(results: dict[str, TaskResults]) -> str:
@@ -349,16 +384,18 @@ def normalized_markdown(results: dict[str, TaskResults]) -> str:
   header = ["Method", *(TASK_NAMES.get(t, t) for t in results)] + (["All tasks"] * pooled)
   rows = []
   for name, label in _rows(results).items():
-    cells, strata = [], []
+    cells, strata, any_cut = [], [], False
     for tr in results.values():
       m = tr.methods.get(name)
       if m is None:
         cells.append("—")
         continue
+      any_cut = any_cut or bool(m.cut)
       s = normalize(tr.reference, m.returns)
       strata.append(s)
       lo, hi = bootstrap_ci([s])
-      cells.append(f"{_fmt(s.mean(), 2)} / {_fmt(point_iqm(s), 2)} [{_fmt(lo, 2)}, {_fmt(hi, 2)}]")
+      cells.append(f"{_fmt(s.mean(), 2)} / {_fmt(point_iqm(s), 2)} [{_fmt(lo, 2)}, "
+                   f"{_fmt(hi, 2)}]{_mark(m)}")
     if pooled:
       if len(strata) < len(results):
         cells.append("—")
@@ -366,7 +403,7 @@ def normalized_markdown(results: dict[str, TaskResults]) -> str:
         flat = np.concatenate(strata)
         lo, hi = bootstrap_ci(strata)
         cells.append(f"{_fmt(flat.mean(), 2)} / {_fmt(point_iqm(flat), 2)} "
-                     f"[{_fmt(lo, 2)}, {_fmt(hi, 2)}]")
+                     f"[{_fmt(lo, 2)}, {_fmt(hi, 2)}]{CUT_MARK if any_cut else ''}")
     rows.append([label, *cells])
   return _md_table(header, rows)
 
@@ -390,8 +427,8 @@ def learning_speed_markdown(results: dict[str, TaskResults], threshold: float = 
       c = learning_speed(tr, name, threshold)
       # BC takes no environment steps: its curves count gradient steps.
       unit = " gradient steps" if c is not None and tr.methods[name].method == "bc" else ""
-      cells.append("—" if c is None else "never" if c.env_steps is None else
-                   f"{c.env_steps:,}{unit} ({_fmt(c.wall_s, 0)} s)")
+      cells.append("—" if c is None else ("never" if c.env_steps is None else
+                   f"{c.env_steps:,}{unit} ({_fmt(c.wall_s, 0)} s)") + _mark(tr.methods[name]))
     rows.append([label, *cells])
   return _md_table(header, rows)
 
@@ -408,7 +445,7 @@ def oscillation_markdown(results: dict[str, TaskResults]) -> str:
         cells.append("—")
         continue
       o = seed_oscillations(m.curves, tr.reference)
-      cells.append(f"{_fmt(o.mean(), 3)} ± {_fmt(o.std(), 3)}")
+      cells.append(f"{_fmt(o.mean(), 3)} ± {_fmt(o.std(), 3)}{_mark(m)}")
     rows.append([label, *cells])
   return _md_table(header, rows)
 
@@ -417,12 +454,15 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
   """The whole table1.md."""
   seed_counts = sorted({len(m.seeds) for tr in results.values() for m in tr.methods.values()})
   seeds = "/".join(map(str, seed_counts)) or "0"
+  cuts = cut_lines(results)
   parts = [
       "# Table 1: returns (mean ± std)", "",
       table1_markdown(results), "",
       "Random and Expert: mean ± std over evaluation episodes (reference.json, from the demo "
       f"sidecar). Methods: mean ± std (ddof=0) over the {seeds} seeds' final mean evaluation "
-      "returns. —: not run.", "",
+      "returns. —: not run." + (f" {CUT_MARK.strip()}: stopped by its time limit before "
+                                "its last chunk, so at fewer steps than asked:"
+                                if cuts else ""), *cuts, "",
       "# Normalised score: mean / IQM [95% CI of the IQM]", "",
       normalized_markdown(results), "",
       "Per seed (return - random mean) / (expert mean - random mean). IQM: 25% trimmed mean "
@@ -434,19 +474,30 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       "Seed-mean normalised curve (curves.csv) at the env steps all seeds evaluated at; the "
       "first evaluation after which it stays above the threshold to the last one. wall s: "
       "seed mean. BC's are counted in gradient steps (it takes no environment steps). never: "
-      "it does not; —: no curves.", "",
+      "it does not; —: no curves; †: as above.", "",
       f"# Oscillation: std of the normalised score over the last {LAST_FRACTION:.0%} of "
       "training", "",
       oscillation_markdown(results), "",
       "Per seed, the population std of its normalised curve over the evaluations at env steps "
       f">= {1 - LAST_FRACTION:g} x its last one; mean ± std over seeds. With few evaluations "
-      "per run it rests on few points (at 10 chunks, the last 2 or 3).",
+      "per run it rests on few points (at 10 chunks, the last 2 or 3; a run cut after one "
+      "chunk (†) has one, so 0).",
   ]
-  runs = [f"- {t}: device {tr.run.get('device', '?')}, wall {tr.run.get('wall_s', '?')} s, "
-          f"commit {tr.run.get('commit', '?')}"
-          + ("" if tr.run.get("complete", True) else
-             " (incomplete: stopped before all its programs ran)")
-          for t, tr in results.items() if tr.run]
+  runs = []
+  for t, tr in results.items():
+    if not tr.run:
+      continue
+    incomplete = ("" if tr.run.get("complete", True) else
+                  " (incomplete: stopped before all its programs ran)")
+    if tr.run.get("sources"):  # a tree merged from several runs (reproduce.merge_programs)
+      runs += [f"- {t} ({', '.join(s.get('programs', []))}): device {s.get('device', '?')}, "
+               f"{s.get('date', '?')}, commit {s.get('commit', '?')}"
+               for s in tr.run["sources"]]
+      runs[-1] += incomplete
+    else:
+      runs.append(f"- {t}: device {tr.run.get('device', '?')}, wall "
+                  f"{tr.run.get('wall_s', '?')} s, commit {tr.run.get('commit', '?')}"
+                  + incomplete)
   if runs:
     parts += ["", "# Runs", "", *runs]
   return "\n".join(parts) + "\n"

@@ -63,7 +63,7 @@ import shlex
 import shutil
 import time
 from pathlib import Path
-from typing import NamedTuple
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -79,7 +79,11 @@ DEVICE_S_NOTE = ("device_s is the summed wall time of the runs (each runner.run 
                  "time on the device, since JAX gives no separate device clock; wall_s adds "
                  "the checks and the writing of this tree")
 _RUN = RunConfig()  # the runner's defaults
-RUN_ORDER = ("bc", "dagger", "airl", "cgail")  # cheapest first: a deadline cuts C-GAIL last
+# The paper's comparison (C-GAIL's gains and GAIL, one program) first: a deadline cuts the
+# baselines, not it. Cheapest first, as before, left C-GAIL one chunk of ten on Ant and on
+# Hopper (one H200, 2026-12-14, --deadline-seconds 335 / 320: BC, DAgger and AIRL took
+# 250-270 s of it; results/README.md).
+RUN_ORDER = ("cgail", "bc", "dagger", "airl")
 DEADLINE_MARGIN_S = 60.0
 
 
@@ -115,7 +119,7 @@ class Args:
   deadline_seconds: float | None = None
   """Whole task: each program's --max-seconds is also cut to this many seconds from the
   start less DEADLINE_MARGIN_S (the writing, and slack), so a task aims at one device
-  command; the cheap programs (bc, dagger, airl) run first. A program always runs one
+  command; C-GAIL/GAIL run first, then bc, dagger, airl (RUN_ORDER). A program always runs one
   chunk, so a late one can still overrun; the tree written after each program stays."""
 
 
@@ -358,3 +362,81 @@ def summary(task: str, ref: dict, written: dict[str, dict], run: dict) -> str:
   lines = ["  ".join(c.ljust(w) for c, w in zip(r, widths)).rstrip() for r in (header, *rows)]
   return "\n".join([f"{task}: {run['device']}, wall {run['wall_s']:.0f} s, device "
                     f"{run['device_s']:.0f} s", *lines])
+
+
+PROVENANCE_KEYS = ("device", "date", "commit", "command")
+
+
+def merge_programs(into: Path, source: Path, programs: Sequence[str],
+                   force: bool = False) -> dict:
+  """Moves whole programs of one task's tree ``source`` into the same task's tree ``into``.
+
+  For a task whose every method does not fit one device command: the methods of each
+  named program (its run.json entry's ``methods``) are copied from ``source``, and its
+  run.json entry goes into ``into``'s with the source run's device, date, commit and
+  command, so each program keeps its own provenance; ``into``'s run.json gets a
+  ``sources`` list (one entry per run the tree now draws on). The reference rows must
+  agree. Without ``force`` a program ``into`` already holds is refused; with it, that
+  program's method directories are replaced. Returns the new run.json.
+  """
+  into, source = Path(into), Path(source)
+  runs_ = {}
+  for tree in (into, source):
+    path = tree / "run.json"
+    if not path.is_file():
+      raise FileNotFoundError(f"{path}: no run.json (not a tree experiments/reproduce.py wrote)")
+    runs_[tree] = json.loads(path.read_text())
+  mine, theirs = runs_[into], runs_[source]
+  if mine.get("task") != theirs.get("task"):
+    raise ValueError(f"{source}: task {theirs.get('task')!r}, but {into} is "
+                     f"{mine.get('task')!r}")
+  ref_a, ref_b = (json.loads((t / "reference.json").read_text()) for t in (into, source))
+  if any(ref_a.get(k) != ref_b.get(k) for k in REFERENCE_KEYS):
+    raise ValueError(f"{source}/reference.json: random/expert returns differ from "
+                     f"{into}'s (other demos): the scores would not compare")
+  if not programs or len(set(programs)) != len(programs):
+    raise ValueError("name one or more distinct programs to take")
+  for name in programs:
+    if name not in theirs.get("programs", {}):
+      raise ValueError(f"{source}/run.json: no program {name!r} (it has "
+                       f"{', '.join(theirs.get('programs', {})) or 'none'})")
+    if name in mine.get("programs", {}) and not force:
+      raise FileExistsError(f"{into}: already holds program {name!r} (pass --force to "
+                            "replace it)")
+  for name in programs:
+    for method in theirs["programs"][name]["methods"]:
+      if not (source / method / "eval.json").is_file():
+        raise FileNotFoundError(f"{source / method}/eval.json: missing")
+
+  def provenance(run):
+    return {k: run.get(k) for k in PROVENANCE_KEYS}
+
+  sources = mine.get("sources") or [dict(provenance(mine), programs=list(mine["programs"]))]
+  merged = dict(mine, programs={})
+  for name, entry in mine["programs"].items():  # stamp the programs that stay
+    if name not in programs:
+      merged["programs"][name] = {**provenance(mine), **entry}
+  staging = into.parent / f".{into.name}.merging"
+  if staging.exists():
+    shutil.rmtree(staging)
+  shutil.copytree(into, staging)
+  for name in programs:
+    for method in mine.get("programs", {}).get(name, {}).get("methods", []):
+      shutil.rmtree(staging / method, ignore_errors=True)
+    for method in theirs["programs"][name]["methods"]:
+      shutil.copytree(source / method, staging / method)
+    merged["programs"][name] = {**provenance(theirs), **theirs["programs"][name]}
+  for s in sources:
+    s["programs"] = [p for p in s["programs"] if p not in programs]
+  sources = [s for s in sources if s["programs"]]
+  sources.append(dict(provenance(theirs), programs=list(programs)))
+  merged["sources"] = sources
+  merged["complete"] = bool(mine.get("complete", True)) and bool(theirs.get("complete", True))
+  merged["wall_s"] = None  # several runs: each program's run_wall_s stands
+  merged["device_s"] = round(sum(p["run_wall_s"] for p in merged["programs"].values()), 1)
+  for key in PROVENANCE_KEYS:
+    merged[key] = "; ".join(sorted({str(s[key]) for s in sources}))
+  (staging / "run.json").write_text(json.dumps(merged, indent=2) + "\n")
+  shutil.rmtree(into)
+  shutil.move(str(staging), str(into))
+  return merged

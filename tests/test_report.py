@@ -197,6 +197,31 @@ def test_one_task_and_separate_out(tmp_path, capsys):
   assert not (root / report.TABLE_NAME).exists()
 
 
+def test_a_run_stopped_before_its_last_chunk_is_marked(tmp_path, capsys):
+  """run.json's program asked for more chunks than curves.csv has: a dagger on that cell
+  (and on the pooled one), and a footnote with where it stopped; full runs stay unmarked."""
+  exp = load_experiment()
+  root = make_tree(tmp_path / "results")
+  for task, chunks in (("hopper", len(STEPS) + 4), ("ant", len(STEPS))):
+    for name in ("cgail_k2", "gail", "bc")[:3 if task == "hopper" else 2]:  # BC: hopper's
+      path = root / task / name / "eval.json"
+      path.write_text(json.dumps(dict(json.loads(path.read_text()), program="cgail")))
+    run_path = root / task / "run.json"
+    run = json.loads(run_path.read_text())
+    run_path.write_text(json.dumps(dict(run, programs={"cgail": {"config": {"chunks": chunks}}})))
+  text = exp.main(exp.Args(results=root))[0].read_text()
+  table, scores = section(text, "Table 1"), section(text, "Normalised")
+  assert table["C-GAIL k=2"] == [table["C-GAIL k=2"][0], "2326 ± 1224 †"]
+  assert not table["C-GAIL k=2"][0].endswith("†")  # ant asked for the 6 chunks it has
+  assert not table["C-GAIL k=10"][1].endswith("†")  # no program entry: unknown, unmarked
+  assert scores["C-GAIL k=2"][1].endswith("]" + report.CUT_MARK)
+  assert scores["C-GAIL k=2"][2].endswith(report.CUT_MARK)  # pooled over a cut cell
+  assert not scores["C-GAIL k=10"][2].endswith(report.CUT_MARK)
+  assert ("- Hopper: C-GAIL k=2 after 6 of 10 chunks (5,000 env steps); GAIL after 6 of 10 "
+          "chunks (5,000 env steps); BC after 6 of 10 chunks (5,000 gradient steps)") in text
+  assert "- Ant:" not in text
+
+
 def test_missing_eval_json_names_the_file(tmp_path, capsys):
   root = make_tree(tmp_path / "results", tasks=("hopper",))
   (root / "hopper" / "airl").mkdir()

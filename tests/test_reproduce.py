@@ -117,7 +117,7 @@ def test_run_json_records_the_reproduction(tree):
   assert run["task"] == TASK and run["command"] == "pytest"
   assert "device" in run["device_s_note"] and run["device"] and run["commit"]
   programs = run["programs"]
-  assert list(programs) == ["bc", "dagger", "airl", "cgail"]  # the order they ran
+  assert list(programs) == ["cgail", "bc", "dagger", "airl"]  # the order they ran
   assert run["complete"] is True
   assert run["device_s"] == pytest.approx(sum(p["run_wall_s"] for p in programs.values()),
                                           abs=0.5)
@@ -154,9 +154,9 @@ def test_deadline_cuts_each_program_to_the_time_left(tmp_path):
   deadline = limit(deadline_seconds=500.0)
   assert deadline(0.0) == 500.0 - margin and deadline(340.0) == 100.0 and deadline(480.0) == 0.0
   assert limit(deadline_seconds=500.0, max_seconds=30.0)(100.0) == 30.0
-  # the cheap programs first, C-GAIL (the one a deadline may cut) last
+  # C-GAIL/GAIL (the paper's comparison) first, so a deadline cuts the baselines
   names = [p.name for p in reproduce.plan(tiny(tmp_path))]
-  assert sorted(names, key=reproduce.RUN_ORDER.index) == ["bc", "dagger", "airl", "cgail"]
+  assert sorted(names, key=reproduce.RUN_ORDER.index) == ["cgail", "bc", "dagger", "airl"]
 
 
 @pytest.mark.parametrize("setup, overrides, message", [
@@ -219,6 +219,19 @@ def test_bc_dagger_table_from_results_reads_the_table1_runs(tree, capsys, tmp_pa
     script.main(script.Args(tasks=(TASK, "hopper"), from_results=args.results, save=False))
 
 
+def test_bc_dagger_table_names_each_programs_device_in_a_merged_tree():
+  script = bc_dagger_script()
+  run = {"device": "1x A (gpu); 1x NVIDIA H200 (gpu)", "date": "2026-12-13; 2026-12-14",
+         "programs": {"bc": {"device": "1x NVIDIA H200 (gpu)", "date": "2026-12-14"},
+                      "dagger": {}}}
+  bc, dagger = {"program": "bc"}, {"program": "dagger"}
+  assert script.program_device(run, bc) == "1x NVIDIA H200 (gpu)"
+  assert script.program_device(dict(run, device="2x B (gpu)"), dagger) == "2x B (gpu)"
+  data = {"hopper": {"run": dict(run, programs=dict(run["programs"], dagger={
+      "device": "1x A (gpu)", "date": "2026-12-13"})), "methods": {"bc": bc, "dagger": dagger}}}
+  assert script.made_on_of(data) == ("2026-12-14", "A+NVIDIA H200", 1)
+
+
 def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypatch):
   real_run, calls = reproduce.runner.run, []
 
@@ -239,3 +252,79 @@ def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypa
   assert {d.name for d in task_dir.iterdir() if d.is_dir()} == {"bc"}
   assert len(read_json(task_dir / "bc" / "eval.json")["returns"]) == SEEDS
   assert "(incomplete" in report.render_report(report.load_results(args.results))
+
+
+def _task_tree(root, name, device, programs, ref=(1.0, 2.0, 30.0, 4.0), task="hopper"):
+  """A minimal reproduce tree: reference.json, run.json and one eval.json per method."""
+  d = root / name
+  d.mkdir(parents=True)
+  (d / "reference.json").write_text(json.dumps(dict(zip(reproduce.REFERENCE_KEYS, ref))))
+  entries = {}
+  for program, methods in programs.items():
+    for m in methods:
+      (d / m).mkdir()
+      (d / m / "eval.json").write_text(json.dumps({"program": program, "from": device}))
+    entries[program] = {"methods": list(methods), "run_wall_s": 10.0}
+  (d / "run.json").write_text(json.dumps({
+      "task": task, "device": device, "date": "2026-12-14", "commit": f"c-{device}",
+      "command": f"run on {device}", "complete": True, "wall_s": 20.0,
+      "programs": entries}))
+  return d
+
+
+def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
+  into = _task_tree(tmp_path, "a", "h100", {"cgail": ["cgail_k1", "gail"], "bc": ["bc"]})
+  source = _task_tree(tmp_path, "b", "h200", {"cgail": ["cgail_k1", "gail"], "bc": ["bc"],
+                                              "dagger": ["dagger"]})
+  merged = reproduce.merge_programs(into, source, ["dagger"])
+  assert sorted(p.name for p in into.iterdir()) == ["bc", "cgail_k1", "dagger", "gail",
+                                                    "reference.json", "run.json"]
+  assert read_json(into / "dagger" / "eval.json")["from"] == "h200"
+  assert read_json(into / "gail" / "eval.json")["from"] == "h100"
+  run = read_json(into / "run.json")
+  assert run == merged and run["task"] == "hopper"
+  assert {p: e["device"] for p, e in run["programs"].items()} == {
+      "cgail": "h100", "bc": "h100", "dagger": "h200"}
+  assert run["programs"]["dagger"]["commit"] == "c-h200"
+  assert [(s["device"], s["programs"]) for s in run["sources"]] == [
+      ("h100", ["cgail", "bc"]), ("h200", ["dagger"])]
+  assert run["device_s"] == 30.0 and run["wall_s"] is None
+  # replacing a program needs --force; the old program's method dirs go
+  with pytest.raises(FileExistsError, match="already holds program 'bc'"):
+    reproduce.merge_programs(into, source, ["bc"])
+  reproduce.merge_programs(into, source, ["bc"], force=True)
+  run = read_json(into / "run.json")
+  assert read_json(into / "bc" / "eval.json")["from"] == "h200"
+  assert [(s["device"], s["programs"]) for s in run["sources"]] == [
+      ("h100", ["cgail"]), ("h200", ["dagger"]), ("h200", ["bc"])]
+  assert read_json(source / "run.json")["device"] == "h200"  # the source is left as it was
+
+
+@pytest.mark.parametrize("make, programs, error, message", [
+    (lambda t: _task_tree(t, "b", "x", {"bc": ["bc"]}, task="ant"), ["bc"], ValueError,
+     "task 'ant', but"),
+    (lambda t: _task_tree(t, "b", "x", {"bc": ["bc"]}, ref=(1.0, 2.0, 31.0, 4.0)), ["bc"],
+     ValueError, "differ"),
+    (lambda t: _task_tree(t, "b", "x", {"bc": ["bc"]}), ["airl"], ValueError,
+     "no program 'airl'"),
+    (lambda t: _task_tree(t, "b", "x", {"bc": ["bc"]}), [], ValueError, "one or more"),
+    (lambda t: t / "nowhere", ["bc"], FileNotFoundError, "no run.json"),
+])
+def test_merge_refuses_what_would_not_compare(tmp_path, make, programs, error, message):
+  into = _task_tree(tmp_path, "a", "h100", {"cgail": ["gail"]})
+  before = (into / "run.json").read_text()
+  with pytest.raises(error, match=message):
+    reproduce.merge_programs(into, make(tmp_path), programs)
+  assert (into / "run.json").read_text() == before and sorted(
+      p.name for p in into.iterdir()) == ["gail", "reference.json", "run.json"]
+
+
+def test_merge_script_reports_errors_in_one_line(tmp_path):
+  into = _task_tree(tmp_path, "a", "h100", {"bc": ["bc"]})
+  source = _task_tree(tmp_path, "b", "h200", {"bc": ["bc"]})
+  out = subprocess.run([sys.executable, str(ROOT / "experiments" / "merge_results.py"),
+                        "--into", str(into), "--source", str(source), "--programs", "bc"],
+                       capture_output=True, text=True)
+  assert out.returncode == 2
+  assert out.stderr.strip().splitlines()[-1] == (
+      f"error: {into}: already holds program 'bc' (pass --force to replace it)")
