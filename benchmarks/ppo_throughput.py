@@ -41,6 +41,9 @@ class Args:
   then any of +tanh (tanh-squashed actions, brax's; default: clipped) and +epoch-gae
   (advantages recomputed before every epoch), e.g. softplus+tanh+epoch-gae."""
   skip_brax: bool = False
+  seed: int = 0
+  """Ours: init key seed, training key seed + 1; brax's trainer: seed + 1 (0: the keys of
+  every earlier result file)."""
   save: bool = True
 
 
@@ -95,9 +98,9 @@ def ours(args: Args, variant: str) -> dict:
       raw_env, evaluation.gaussian_policy_fn(ppo.actor_critic, s.params["policy"],
                                              s.obs_stats), k, args.eval_episodes)[0])
   start = time.perf_counter()
-  state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(0),
+  state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(args.seed),
                                                     envs.task_spec(args.task).observation_size)
-  key = jax.random.PRNGKey(1)
+  key = jax.random.PRNGKey(args.seed + 1)
   train_s, curve, first_chunk_s = 0.0, [], None
   for c in range(args.chunks):
     key, k = jax.random.split(key)
@@ -142,7 +145,7 @@ def brax_ppo(args: Args) -> dict:
                    action_repeat=1, unroll_length=5, num_minibatches=32,
                    num_updates_per_batch=4, discounting=0.97, learning_rate=3e-4,
                    entropy_cost=1e-2, num_envs=args.num_envs, batch_size=batch_size,
-                   seed=1, deterministic_eval=True, progress_fn=progress)
+                   seed=args.seed + 1, deterministic_eval=True, progress_fn=progress)
   steps_after_first = curve[-1][0] - curve[0][0]
   return {"steps": curve[-1][0], "wall_s": times[-1] - times[0],
           "first_chunk_s": times[1] - times[0],
