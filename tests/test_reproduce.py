@@ -319,12 +319,15 @@ def test_merge_refuses_what_would_not_compare(tmp_path, make, programs, error, m
       p.name for p in into.iterdir()) == ["gail", "reference.json", "run.json"]
 
 
-def test_merge_script_reports_errors_in_one_line(tmp_path):
+def test_merge_script_reports_errors_in_one_line(tmp_path, capsys):
   into = _task_tree(tmp_path, "a", "h100", {"bc": ["bc"]})
   source = _task_tree(tmp_path, "b", "h200", {"bc": ["bc"]})
-  out = subprocess.run([sys.executable, str(ROOT / "experiments" / "merge_results.py"),
-                        "--into", str(into), "--source", str(source), "--programs", "bc"],
-                       capture_output=True, text=True)
-  assert out.returncode == 2
-  assert out.stderr.strip().splitlines()[-1] == (
-      f"error: {into}: already holds program 'bc' (pass --force to replace it)")
+  spec = importlib.util.spec_from_file_location("merge_results",
+                                                ROOT / "experiments" / "merge_results.py")
+  script = importlib.util.module_from_spec(spec)
+  sys.modules[spec.name] = script  # dataclasses look their module up while building Args
+  spec.loader.exec_module(script)
+  args = script.Args(into=into, source=source, programs=("bc",))
+  assert cli.guarded(lambda: script.main(args)) == 2
+  assert capsys.readouterr().err == (
+      f"error: {into}: already holds program 'bc' (pass --force to replace it)\n")
