@@ -375,7 +375,8 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   named program (its run.json entry's ``methods``) are copied from ``source``, and its
   run.json entry goes into ``into``'s with the source run's device, date, commit and
   command, so each program keeps its own provenance; ``into``'s run.json gets a
-  ``sources`` list (one entry per run the tree now draws on). The reference rows must
+  ``sources`` list (one entry per run the tree now draws on, with its ``args``) in place
+  of its own ``args``. The reference rows must
   agree. Without ``force`` a program ``into`` already holds is refused; with it, that
   program's method directories are replaced. Returns the new run.json.
   """
@@ -411,8 +412,10 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   def provenance(run):
     return {k: run.get(k) for k in PROVENANCE_KEYS}
 
-  sources = mine.get("sources") or [dict(provenance(mine), programs=list(mine["programs"]))]
-  merged = dict(mine, programs={})
+  sources = mine.get("sources") or [dict(provenance(mine), args=mine.get("args"),
+                                         programs=list(mine["programs"]))]
+  merged = {k: v for k, v in mine.items() if k != "args"}  # each source keeps its own
+  merged["programs"] = {}
   for name, entry in mine["programs"].items():  # stamp the programs that stay
     if name not in programs:
       merged["programs"][name] = {**provenance(mine), **entry}
@@ -429,7 +432,7 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   for s in sources:
     s["programs"] = [p for p in s["programs"] if p not in programs]
   sources = [s for s in sources if s["programs"]]
-  sources.append(dict(provenance(theirs), programs=list(programs)))
+  sources.append(dict(provenance(theirs), args=theirs.get("args"), programs=list(programs)))
   merged["sources"] = sources
   merged["complete"] = bool(mine.get("complete", True)) and bool(theirs.get("complete", True))
   merged["wall_s"] = None  # several runs: each program's run_wall_s stands

@@ -267,7 +267,7 @@ def _task_tree(root, name, device, programs, ref=(1.0, 2.0, 30.0, 4.0), task="ho
     entries[program] = {"methods": list(methods), "run_wall_s": 10.0}
   (d / "run.json").write_text(json.dumps({
       "task": task, "device": device, "date": "2026-12-14", "commit": f"c-{device}",
-      "command": f"run on {device}", "complete": True, "wall_s": 20.0,
+      "command": f"run on {device}", "args": {"env": device}, "complete": True, "wall_s": 20.0,
       "programs": entries}))
   return d
 
@@ -288,7 +288,8 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   assert run["programs"]["dagger"]["commit"] == "c-h200"
   assert [(s["device"], s["programs"]) for s in run["sources"]] == [
       ("h100", ["cgail", "bc"]), ("h200", ["dagger"])]
-  assert run["device_s"] == 30.0 and run["wall_s"] is None
+  assert run["device_s"] == 30.0 and run["wall_s"] is None and "args" not in run
+  assert [s["args"] for s in run["sources"]] == [{"env": "h100"}, {"env": "h200"}]
   # replacing a program needs --force; the old program's method dirs go
   with pytest.raises(FileExistsError, match="already holds program 'bc'"):
     reproduce.merge_programs(into, source, ["bc"])
