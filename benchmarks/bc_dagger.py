@@ -53,17 +53,17 @@ def row(task: str, name: str, data: dict, run: dict) -> list[str]:
   scores = np.asarray(data["normalized_scores"])
   returns = np.asarray(data["returns"])
   program = run["programs"][data["program"]]
-  return [task, data["label"], program_device(run, data),
+  return [task, data["label"], program_device(run, program),
           f"{data['steps_per_run']:,} {data['steps_unit']}",
           f"{returns.mean():.0f} ± {returns.std():.0f}",
           f"{scores.mean():.2f} ± {scores.std():.2f}",
           f"{program['run_wall_s']:.0f}", f"{program['train_wall_s']:.0f}"]
 
 
-def program_device(run: dict, method: dict) -> str:
-  """The device of the program that made ``method`` (eval.json): its own entry's in a
-  tree merged from several runs (experiments/merge_results.py), else the run's."""
-  return run["programs"][method["program"]].get("device") or run["device"]
+def program_device(run: dict, program: dict) -> str:
+  """The device of ``program`` (an entry of ``run``'s programs): its own in a tree merged
+  from several runs (experiments/merge_results.py), else the run's."""
+  return program.get("device") or run["device"]
 
 
 def made_on_of(data: dict) -> tuple[str, str, int]:
@@ -74,7 +74,7 @@ def made_on_of(data: dict) -> tuple[str, str, int]:
     run = task["run"]
     for method in task["methods"].values():
       program = run["programs"][method["program"]]
-      device = program_device(run, method)  # "1x NVIDIA H100 80GB HBM3 (gpu)"
+      device = program_device(run, program)  # "1x NVIDIA H100 80GB HBM3 (gpu)"
       count, _, rest = device.partition("x ")
       kinds.add(rest.rsplit(" (", 1)[0])
       counts.add(int(count))

@@ -77,6 +77,7 @@ class MethodResult(NamedTuple):
   seeds: np.ndarray      # int64 [S]
   returns: np.ndarray    # float64 [S], per-seed final mean evaluation return
   curves: Curves | None  # None where curves.csv is absent
+  program: str | None = None  # eval.json's: the run.json program that made it
   cut: tuple[int, int] | None = None
   """(evaluations in curves.csv, chunks its program asked for) where the run stopped
   before its last chunk (a time limit), from run.json; None: it ran them all, or unknown."""
@@ -190,7 +191,8 @@ def load_method(method_dir: Path) -> MethodResult:
   seeds = np.array(seeds, np.int64)
   curves_path = method_dir / "curves.csv"
   curves = load_curves(curves_path, seeds) if curves_path.is_file() else None
-  return MethodResult(method_dir.name, method, k, label, seeds, returns, curves)
+  return MethodResult(method_dir.name, method, k, label, seeds, returns, curves,
+                      data.get("program"))
 
 
 def method_order(m: MethodResult) -> tuple:
@@ -208,15 +210,14 @@ def load_task(task_dir: Path) -> TaskResults:
   run = _read_json(run_path) if run_path.exists() else None
   found = [load_method(d) for d in sorted(task_dir.iterdir())
            if d.is_dir() and not d.name.startswith((".", "_"))]
-  found = [m._replace(cut=_cut(m, task_dir, run)) for m in found]
+  found = [m._replace(cut=_cut(m, run)) for m in found]
   methods = {m.name: m for m in sorted(found, key=method_order)}
   return TaskResults(task_dir.name, reference, methods, run)
 
 
-def _cut(m: MethodResult, task_dir: Path, run: dict | None) -> tuple[int, int] | None:
+def _cut(m: MethodResult, run: dict | None) -> tuple[int, int] | None:
   """``MethodResult.cut``: its program's chunks (run.json) against the evaluations done."""
-  program = _read_json(task_dir / m.name / "eval.json").get("program")
-  config = ((run or {}).get("programs", {}).get(program) or {}).get("config") or {}
+  config = ((run or {}).get("programs", {}).get(m.program) or {}).get("config") or {}
   chunks = config.get("chunks")
   if m.curves is None or not isinstance(chunks, int) or isinstance(chunks, bool):
     return None

@@ -225,8 +225,8 @@ def test_bc_dagger_table_names_each_programs_device_in_a_merged_tree():
          "programs": {"bc": {"device": "1x NVIDIA H200 (gpu)", "date": "2026-12-14"},
                       "dagger": {}}}
   bc, dagger = {"program": "bc"}, {"program": "dagger"}
-  assert script.program_device(run, bc) == "1x NVIDIA H200 (gpu)"
-  assert script.program_device(dict(run, device="2x B (gpu)"), dagger) == "2x B (gpu)"
+  assert script.program_device(run, run["programs"]["bc"]) == "1x NVIDIA H200 (gpu)"
+  assert script.program_device(dict(run, device="2x B (gpu)"), {}) == "2x B (gpu)"
   data = {"hopper": {"run": dict(run, programs=dict(run["programs"], dagger={
       "device": "1x A (gpu)", "date": "2026-12-13"})), "methods": {"bc": bc, "dagger": dagger}}}
   assert script.made_on_of(data) == ("2026-12-14", "A+NVIDIA H200", 1)
