@@ -376,18 +376,22 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   run.json entry goes into ``into``'s with the source run's device, date, commit and
   command, so each program keeps its own provenance; ``into``'s run.json gets a
   ``sources`` list (one entry per run the tree now draws on, with its ``args``) in place
-  of its own ``args``. The reference rows must
-  agree. Without ``force`` a program ``into`` already holds is refused; with it, that
-  program's method directories are replaced. Returns the new run.json.
+  of its own ``args``. The reference rows must agree, and ``source`` must be one run's
+  tree (not itself merged). Without ``force`` a program ``into`` already holds is refused;
+  with it, that program's method directories are replaced. Returns the new run.json.
   """
   into, source = Path(into), Path(source)
-  runs_ = {}
-  for tree in (into, source):
+
+  def read_run(tree):
     path = tree / "run.json"
     if not path.is_file():
       raise FileNotFoundError(f"{path}: no run.json (not a tree experiments/reproduce.py wrote)")
-    runs_[tree] = json.loads(path.read_text())
-  mine, theirs = runs_[into], runs_[source]
+    return json.loads(path.read_text())
+
+  mine, theirs = read_run(into), read_run(source)
+  if "sources" in theirs:
+    raise ValueError(f"{source}/run.json: a merged tree; take programs from the runs' own "
+                     "trees")
   if mine.get("task") != theirs.get("task"):
     raise ValueError(f"{source}: task {theirs.get('task')!r}, but {into} is "
                      f"{mine.get('task')!r}")

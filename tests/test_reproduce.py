@@ -310,6 +310,9 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
      "no program 'airl'"),
     (lambda t: _task_tree(t, "b", "x", {"bc": ["bc"]}), [], ValueError, "one or more"),
     (lambda t: t / "nowhere", ["bc"], FileNotFoundError, "no run.json"),
+    (lambda t: reproduce.merge_programs(
+        _task_tree(t, "c", "x", {"bc": ["bc"]}), _task_tree(t, "b", "y", {"airl": ["airl"]}),
+        ["airl"]) and t / "c", ["bc"], ValueError, "a merged tree"),
 ])
 def test_merge_refuses_what_would_not_compare(tmp_path, make, programs, error, message):
   into = _task_tree(tmp_path, "a", "h100", {"cgail": ["gail"]})
