@@ -67,7 +67,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from cgail_jax import cli, demos, envs, experts, report, runner, scores
+from cgail_jax import checkpoint, cli, demos, envs, experts, report, runner, scores
 from cgail_jax.config import RunConfig
 
 METHODS = ("cgail", "gail", "airl", "bc", "dagger")
@@ -386,7 +386,7 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
     path = tree / "run.json"
     if not path.is_file():
       raise FileNotFoundError(f"{path}: no run.json (not a tree experiments/reproduce.py wrote)")
-    return json.loads(path.read_text())
+    return checkpoint.read_json(path)
 
   mine, theirs = read_run(into), read_run(source)
   if "sources" in theirs:
@@ -395,7 +395,7 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   if mine.get("task") != theirs.get("task"):
     raise ValueError(f"{source}: task {theirs.get('task')!r}, but {into} is "
                      f"{mine.get('task')!r}")
-  ref_a, ref_b = (json.loads((t / "reference.json").read_text()) for t in (into, source))
+  ref_a, ref_b = (checkpoint.read_json(t / "reference.json") for t in (into, source))
   if any(ref_a.get(k) != ref_b.get(k) for k in REFERENCE_KEYS):
     raise ValueError(f"{source}/reference.json: random/expert returns differ from "
                      f"{into}'s (other demos): the scores would not compare")
