@@ -25,7 +25,7 @@ sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent.par
 import common  # noqa: E402
 
 from cgail_jax import envs, evaluation, experts  # noqa: E402
-from cgail_jax.ppo import PPO, scan_steps  # noqa: E402
+from cgail_jax.ppo import PPO, PPOConfig, scan_steps  # noqa: E402
 
 
 @dataclasses.dataclass
@@ -38,8 +38,11 @@ class Args:
   eval_episodes: int = 128
   variants: tuple[str, ...] = ("vector", "softplus+epoch-gae")
   """Our PPO variants, each a row: STD (vector or softplus, see cgail_jax/networks.py),
-  then any of +tanh (tanh-squashed actions, brax's; default: clipped) and +epoch-gae
-  (advantages recomputed before every epoch), e.g. softplus+tanh+epoch-gae."""
+  then any of the options in VARIANT_OPTIONS: +tanh (tanh-squashed actions, brax's;
+  default: clipped), +epoch-gae or +mb-gae (advantages recomputed before every epoch, or
+  for every minibatch as brax does; default: once per iteration), +trunc-mask (brax's
+  time-limit handling; default: bootstrap), +adam-eps8 (Adam eps 1e-8, brax's; default
+  1e-5), e.g. softplus+tanh+epoch-gae."""
   skip_brax: bool = False
   seed: int = 0
   """Ours: init key seed, training key seed + 1; brax's trainer: seed + 1 (0: the keys of
@@ -65,14 +68,20 @@ def raw_rollout(task: str, num_envs: int, steps: int) -> tuple[float, float]:
 
 VARIANT_OPTIONS = {
     "epoch-gae": {"advantages_per_epoch": True},
+    "mb-gae": {"advantages_per_minibatch": True},
     "tanh": {"action_squash": "tanh"},
+    "trunc-mask": {"truncation": "mask"},
+    "adam-eps8": {"adam_eps": 1e-8},
 }
+# What a variant does not name is PPOConfig's default, not the task recipe's.
+VARIANT_DEFAULTS = {name: getattr(PPOConfig(), name)
+                    for option in VARIANT_OPTIONS.values() for name in option}
 
 
 def variant_config(config, variant: str):
   """``config`` with a variant's settings: ``STD[+OPTION...]``, OPTION in VARIANT_OPTIONS."""
   std, *options = variant.split("+")
-  changes = {"policy_std": std, "advantages_per_epoch": False, "action_squash": "clip"}
+  changes = dict(VARIANT_DEFAULTS, policy_std=std)
   for option in options:
     if option not in VARIANT_OPTIONS:
       raise SystemExit(f"--variants: {variant!r}: unknown option {option!r} "

@@ -52,3 +52,32 @@ def test_gae_lambda_one_no_done_is_discounted_return_minus_value():
   adv, _ = gae(r, v, v_next, zeros, zeros, 0.5, 1.0)
   # A_0 = 1 + 0.5 + 0.25 + 0.125 * 5
   np.testing.assert_allclose(adv[0, 0], 1.0 + 0.5 + 0.25 + 0.125 * 5.0, rtol=1e-6)
+
+
+def test_gae_mask_drops_the_td_error_of_masked_steps():
+  """brax's time-limit handling: a masked step's delta is 0, so its advantage is 0, its
+  target is V(s_t), and the steps before it see nothing beyond (done cuts the trace)."""
+  rng = np.random.default_rng(1)
+  T, B = 10, 4
+  r, v, v_next = (rng.normal(size=(T, B)) for _ in range(3))
+  term = (rng.random((T, B)) < 0.15).astype(np.float32)
+  trunc = ((rng.random((T, B)) < 0.2) & (term == 0)).astype(np.float32)
+  trunc[3, 0] = 1.0
+  term[3, 0] = 0.0
+  done = np.maximum(term, trunc)
+  adv, targets = gae(*(jnp.asarray(x, jnp.float32) for x in (r, v, v_next, term, done)),
+                     0.97, 0.9, jnp.asarray(1.0 - trunc, jnp.float32))
+  # the loop with delta * (1 - truncation)
+  expected = np.zeros((T, B))
+  for b in range(B):
+    running = 0.0
+    for t in reversed(range(T)):
+      delta = (r[t, b] + 0.97 * (1 - term[t, b]) * v_next[t, b] - v[t, b]) * (1 - trunc[t, b])
+      running = delta + 0.97 * 0.9 * (1 - done[t, b]) * running
+      expected[t, b] = running
+  np.testing.assert_allclose(adv, expected, rtol=1e-5, atol=1e-5)
+  assert float(adv[3, 0]) == 0.0
+  np.testing.assert_allclose(targets[3, 0], v[3, 0], rtol=1e-6)
+  unmasked, _ = gae(*(jnp.asarray(x, jnp.float32) for x in (r, v, v_next, term, done)),
+                    0.97, 0.9)
+  assert float(jnp.max(jnp.abs(unmasked - adv))) > 0.1

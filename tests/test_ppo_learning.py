@@ -1,5 +1,7 @@
 """PPO learns the point-mass probe task, and vmap over seeds equals solo runs."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -65,18 +67,20 @@ def test_vmap_over_seeds_equals_solo_runs(setup):
                  batched.params, solo.params)
 
 
+def one_iteration(episode=EPISODE, **overrides):
+  """The parameters after one PPO iteration on the point mass (8 envs, 20 steps each)."""
+  overrides = dict(dict(num_envs=8, num_minibatches=2), **overrides)
+  cfg = dataclasses.replace(CONFIG, **overrides)
+  raw = PointMass()
+  ppo = PPO.create(cfg, envs.wrap_for_training(raw, episode), raw.action_size)
+  state = ppo.init(jax.random.PRNGKey(0), raw.observation_size)
+  state, _ = jax.jit(ppo.train_step)(PPOHParams().as_arrays(), state, jax.random.PRNGKey(1))
+  return jax.tree.leaves(state.params)
+
+
 def test_advantages_per_epoch_recomputes_with_the_current_values():
   """One epoch: the same update either way (the first epoch uses the initial values). Two
   epochs: the second epoch's advantages come from the updated value net, so the runs part."""
-  import dataclasses
-  raw = PointMass()
-
-  def one_iteration(**overrides):
-    cfg = dataclasses.replace(CONFIG, num_envs=8, num_minibatches=2, **overrides)
-    ppo = PPO.create(cfg, envs.wrap_for_training(raw, EPISODE), raw.action_size)
-    state = ppo.init(jax.random.PRNGKey(0), raw.observation_size)
-    state, _ = jax.jit(ppo.train_step)(PPOHParams().as_arrays(), state, jax.random.PRNGKey(1))
-    return jax.tree.leaves(state.params)
 
   for a, b in zip(one_iteration(num_epochs=1),
                   one_iteration(num_epochs=1, advantages_per_epoch=True)):
@@ -84,3 +88,34 @@ def test_advantages_per_epoch_recomputes_with_the_current_values():
   diffs = [float(jnp.max(jnp.abs(a - b))) for a, b in zip(
       one_iteration(num_epochs=2), one_iteration(num_epochs=2, advantages_per_epoch=True))]
   assert max(diffs) > 1e-6, diffs
+
+
+def test_advantages_per_minibatch_recomputes_for_every_minibatch():
+  """One minibatch of everything, one epoch: the same update as once per iteration (the
+  order of rows differs, the mean gradient does not). Two minibatches: the second one's
+  advantages come from the value net the first one updated, so the runs part."""
+  for a, b in zip(one_iteration(num_epochs=1, num_minibatches=1),
+                  one_iteration(num_epochs=1, num_minibatches=1,
+                                advantages_per_minibatch=True)):
+    np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+  diffs = [float(jnp.max(jnp.abs(a - b))) for a, b in zip(
+      one_iteration(num_epochs=1), one_iteration(num_epochs=1, advantages_per_minibatch=True))]
+  assert max(diffs) > 1e-6, diffs
+
+
+def test_truncation_mask_and_adam_eps_change_the_update():
+  """Episodes of 7 steps, so the 20-step rollout crosses time limits."""
+  base = one_iteration(episode=7)
+  for overrides in ({"truncation": "mask"}, {"adam_eps": 1e-8}):
+    diffs = [float(jnp.max(jnp.abs(a - b)))
+             for a, b in zip(base, one_iteration(episode=7, **overrides))]
+    assert max(diffs) > 1e-7, (overrides, diffs)
+
+
+def test_new_ppo_switches_are_validated():
+  with pytest.raises(ValueError, match="exclude each other"):
+    PPOConfig(advantages_per_epoch=True, advantages_per_minibatch=True).validate()
+  with pytest.raises(ValueError, match="truncation must be one of bootstrap, mask"):
+    PPOConfig(truncation="drop").validate()
+  with pytest.raises(ValueError, match="adam_eps must be > 0"):
+    PPOConfig(adam_eps=0.0).validate()

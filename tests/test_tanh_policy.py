@@ -229,8 +229,13 @@ def test_action_squash_is_validated_and_carried():
   cfg = variant_config(cfg, "vector")
   assert (cfg.policy_std, cfg.action_squash, cfg.advantages_per_epoch) == \
       ("vector", "clip", False)
+  cfg = variant_config(PPOConfig(), "softplus+tanh+mb-gae+trunc-mask+adam-eps8")
+  assert (cfg.advantages_per_minibatch, cfg.truncation, cfg.adam_eps) == (True, "mask", 1e-8)
+  assert variant_config(cfg, "softplus").adam_eps == PPOConfig().adam_eps
   with pytest.raises(SystemExit, match="unknown option 'sigmoid'"):
     variant_config(PPOConfig(), "vector+sigmoid")
+  with pytest.raises(SystemExit, match="exclude each other"):
+    variant_config(PPOConfig(), "softplus+epoch-gae+mb-gae")
 
 
 # --- BC, the expert density, experts ---------------------------------------------------------

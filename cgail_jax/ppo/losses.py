@@ -11,7 +11,7 @@ from cgail_jax import networks
 LOG_RATIO_LIMIT = 20.0
 
 
-def gae(rewards, values, next_values, termination, done, discount, gae_lambda):
+def gae(rewards, values, next_values, termination, done, discount, gae_lambda, mask=None):
   """Advantages and value targets along the leading (time) axis.
 
   Args:
@@ -22,11 +22,15 @@ def gae(rewards, values, next_values, termination, done, discount, gae_lambda):
     done: 1 where the episode ended at t by termination or truncation: the trace of
       advantages does not cross it, float32 [T, ...].
     discount, gae_lambda: traced scalars.
+    mask: optional float32 [T, ...], 0 where the step's TD error is dropped (brax's
+      handling of time-limit steps); None keeps every step.
 
   Returns:
     (advantages, targets), each float32 [T, ...]; targets = advantages + values.
   """
   deltas = rewards + discount * (1.0 - termination) * next_values - values
+  if mask is not None:
+    deltas = deltas * mask
 
   def backward(carry, x):
     delta, d = x

@@ -32,6 +32,12 @@ def _flatten_time_batch(x):
   return x.reshape((-1,) + x.shape[3:])
 
 
+def _segments(x):
+  """[U, T, B, ...] -> [U * B, T, ...]: one row per unroll segment of one env."""
+  x = jnp.moveaxis(x, 2, 1)
+  return x.reshape((-1,) + x.shape[2:])
+
+
 @dataclasses.dataclass(frozen=True)
 class PPO:
   """Static parts of a PPO learner on a batched (``wrap_for_training``) env."""
@@ -51,7 +57,7 @@ class PPO:
   @property
   def optimizer(self) -> optax.GradientTransformation:
     # The learning rate and clip norm are traced (hparams), applied in ``_apply_grads``.
-    return optax.scale_by_adam(eps=1e-5)
+    return optax.scale_by_adam(eps=self.config.adam_eps)
 
   def init(self, key, observation_size: int) -> TrainState:
     """A fresh state: network parameters, optimiser, statistics, reset environments."""
@@ -81,14 +87,16 @@ class PPO:
     return state, traj, stats
 
   def advantages(self, params, obs_stats, traj: Transition, rewards, hparams):
-    """GAE within each segment; traj leaves [U, T, B, ...], rewards [U, T, B]."""
+    """GAE within each segment; traj leaves [U, T, ...], rewards [U, T, ...] (time on
+    axis 1: [U, T, B] for a rollout, [N, T] for a minibatch of segments)."""
     value = lambda o: self.actor_critic.value.apply(params["value"], obs_stats.normalize(o))
     swap = lambda x: jnp.swapaxes(x, 0, 1)  # scan over T
     done = jnp.maximum(traj.termination, traj.truncation)
+    mask = swap(1.0 - traj.truncation) if self.config.truncation == "mask" else None
     adv, targets = losses.gae(
         swap(rewards * hparams.reward_scale), swap(value(traj.obs)),
         swap(value(traj.next_obs)), swap(traj.termination), swap(done),
-        hparams.discount, hparams.gae_lambda)
+        hparams.discount, hparams.gae_lambda, mask)
     return swap(adv), swap(targets)
 
   def learn(self, hparams: PPOHParams, state: TrainState, traj: Transition, rewards, key,
@@ -112,11 +120,22 @@ class PPO:
       return jax.tree.map(_flatten_time_batch,
                           dict(fixed, advantages=adv, targets=targets))
 
-    data = with_advantages(state.params)
-    num = data["targets"].shape[0]
+    if cfg.advantages_per_minibatch:
+      # Rows are whole segments [U * B, T, ...]; each minibatch's GAE uses the values of
+      # the parameters it is about to update.
+      data = jax.tree.map(_segments, dict(fixed, traj=traj, rewards=rewards))
+    else:
+      data = with_advantages(state.params)
+    num = data["old_log_prob"].shape[0]
 
     def minibatch_update(carry, batch):
       params, opt_state = carry
+      if cfg.advantages_per_minibatch:
+        batch = dict(batch)
+        adv, targets = self.advantages(params, obs_stats, batch.pop("traj"),
+                                       batch.pop("rewards"), hparams)
+        batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]),
+                             dict(batch, advantages=adv, targets=targets))
       if cfg.normalize_advantages:
         a = batch["advantages"]
         batch = dict(batch, advantages=(a - a.mean()) / (a.std() + 1e-8))

@@ -12,6 +12,9 @@ from cgail_jax import networks
 from cgail_jax.normalization import RunningStats
 
 
+TRUNCATIONS = ("bootstrap", "mask")
+
+
 @dataclasses.dataclass(frozen=True)
 class PPOConfig:
   """Sizes and switches: static, they fix the compiled program.
@@ -36,8 +39,17 @@ class PPOConfig:
   """How a Gaussian sample becomes an env action: "clip" to [-1, 1], or "tanh" (brax's,
   with the tanh log-det-Jacobian in the entropy): ``networks.SQUASHES``."""
   advantages_per_epoch: bool = False
-  """Recompute GAE and value targets with the current value network before every epoch
-  (brax recomputes them per minibatch); False: once per iteration, before the epochs."""
+  """Recompute GAE and value targets with the current value network before every epoch;
+  False: once per iteration, before the epochs."""
+  advantages_per_minibatch: bool = False
+  """Recompute them for every minibatch, as brax's PPO does: minibatches are then whole
+  ``unroll_length`` segments (not single steps) and GAE runs inside each one."""
+  truncation: str = "bootstrap"
+  """At a time-limit step: "bootstrap" (the TD error uses V of the true next state) or
+  "mask" (brax's: the step's TD error is zeroed, so it adds nothing to the value target
+  or the advantages): ``TRUNCATIONS``."""
+  adam_eps: float = 1e-5
+  """Adam's epsilon (brax's PPO: optax.adam's default, 1e-8)."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
 
@@ -51,6 +63,13 @@ class PPOConfig:
       raise ValueError(
           f"num_unrolls * num_envs = {segments} is not divisible by "
           f"num_minibatches = {self.num_minibatches}")
+    if self.advantages_per_epoch and self.advantages_per_minibatch:
+      raise ValueError("advantages_per_epoch and advantages_per_minibatch exclude each other")
+    if self.truncation not in TRUNCATIONS:
+      raise ValueError(f"truncation must be one of {', '.join(TRUNCATIONS)}, "
+                       f"got {self.truncation!r}")
+    if not self.adam_eps > 0:
+      raise ValueError(f"adam_eps must be > 0, got {self.adam_eps}")
     networks.check_std_mode(self.policy_std, "policy_std")
     networks.check_squash(self.action_squash)
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
