@@ -42,7 +42,7 @@ class Args:
   default: clipped), +epoch-gae or +mb-gae (advantages recomputed before every epoch, or
   for every minibatch as brax does; default: once per iteration), +trunc-mask (brax's
   time-limit handling; default: bootstrap), +adam-eps8 (Adam eps 1e-8, brax's; default
-  1e-5), e.g. softplus+tanh+epoch-gae."""
+  1e-5), +lookahead (brax's policy advantages; default: GAE), e.g. softplus+tanh+epoch-gae."""
   skip_brax: bool = False
   seed: int = 0
   """Ours: init key seed, training key seed + 1; brax's trainer: seed + 1 (0: the keys of
@@ -72,6 +72,7 @@ VARIANT_OPTIONS = {
     "tanh": {"action_squash": "tanh"},
     "trunc-mask": {"truncation": "mask"},
     "adam-eps8": {"adam_eps": 1e-8},
+    "lookahead": {"advantage_estimator": "lookahead"},
 }
 # What a variant does not name is PPOConfig's default, not the task recipe's.
 VARIANT_DEFAULTS = {name: getattr(PPOConfig(), name)

@@ -81,3 +81,31 @@ def test_gae_mask_drops_the_td_error_of_masked_steps():
   unmasked, _ = gae(*(jnp.asarray(x, jnp.float32) for x in (r, v, v_next, term, done)),
                     0.97, 0.9)
   assert float(jnp.max(jnp.abs(unmasked - adv))) > 0.1
+
+
+def test_masked_gae_and_lookahead_advantages_equal_brax_compute_gae():
+  """On segments where V(s'_t) = V(s_{t+1}) (no reset inside), ``truncation="mask"`` and
+  ``advantage_estimator="lookahead"`` are brax's PPO targets and advantages, to float."""
+  from brax.training.agents.ppo.losses import compute_gae
+
+  from cgail_jax.ppo import lookahead_advantages
+  rng = np.random.default_rng(2)
+  T, B = 9, 6
+  r = rng.normal(size=(T, B))
+  v_all = rng.normal(size=(T + 1, B))
+  v, v_next = v_all[:-1], v_all[1:]
+  term = (rng.random((T, B)) < 0.15).astype(np.float32)
+  trunc = ((rng.random((T, B)) < 0.15) & (term == 0)).astype(np.float32)
+  done = np.maximum(term, trunc)
+  f32 = lambda x: jnp.asarray(x, jnp.float32)
+  args = tuple(f32(x) for x in (r, v, v_next, term, done))
+  mask = f32(1.0 - trunc)
+  _, targets = gae(*args, 0.97, 0.9, mask)
+  adv = lookahead_advantages(*args, targets, 0.97, mask)
+  vs, brax_adv = compute_gae(truncation=f32(trunc), termination=f32(term), rewards=f32(r),
+                             values=f32(v), bootstrap_value=f32(v_all[-1]), lambda_=0.9,
+                             discount=0.97)
+  np.testing.assert_allclose(targets, vs, rtol=1e-5, atol=1e-5)
+  np.testing.assert_allclose(adv, brax_adv, rtol=1e-5, atol=1e-5)
+  gae_adv, _ = gae(*args, 0.97, 0.9, mask)
+  assert float(jnp.max(jnp.abs(gae_adv - adv))) > 0.05  # the two estimators differ

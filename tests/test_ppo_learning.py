@@ -103,10 +103,11 @@ def test_advantages_per_minibatch_recomputes_for_every_minibatch():
   assert max(diffs) > 1e-6, diffs
 
 
-def test_truncation_mask_and_adam_eps_change_the_update():
+def test_truncation_mask_adam_eps_and_lookahead_change_the_update():
   """Episodes of 7 steps, so the 20-step rollout crosses time limits."""
   base = one_iteration(episode=7)
-  for overrides in ({"truncation": "mask"}, {"adam_eps": 1e-8}):
+  for overrides in ({"truncation": "mask"}, {"adam_eps": 1e-8},
+                    {"advantage_estimator": "lookahead"}):
     diffs = [float(jnp.max(jnp.abs(a - b)))
              for a, b in zip(base, one_iteration(episode=7, **overrides))]
     assert max(diffs) > 1e-7, (overrides, diffs)
@@ -117,5 +118,7 @@ def test_new_ppo_switches_are_validated():
     PPOConfig(advantages_per_epoch=True, advantages_per_minibatch=True).validate()
   with pytest.raises(ValueError, match="truncation must be one of bootstrap, mask"):
     PPOConfig(truncation="drop").validate()
+  with pytest.raises(ValueError, match="advantage_estimator must be one of gae, lookahead"):
+    PPOConfig(advantage_estimator="vtrace").validate()
   with pytest.raises(ValueError, match="adam_eps must be > 0"):
     PPOConfig(adam_eps=0.0).validate()

@@ -231,6 +231,7 @@ def test_action_squash_is_validated_and_carried():
       ("vector", "clip", False)
   cfg = variant_config(PPOConfig(), "softplus+tanh+mb-gae+trunc-mask+adam-eps8")
   assert (cfg.advantages_per_minibatch, cfg.truncation, cfg.adam_eps) == (True, "mask", 1e-8)
+  assert variant_config(cfg, "softplus+lookahead").advantage_estimator == "lookahead"
   assert variant_config(cfg, "softplus").adam_eps == PPOConfig().adam_eps
   with pytest.raises(SystemExit, match="unknown option 'sigmoid'"):
     variant_config(PPOConfig(), "vector+sigmoid")

@@ -42,6 +42,18 @@ def gae(rewards, values, next_values, termination, done, discount, gae_lambda, m
   return adv, adv + values
 
 
+def lookahead_advantages(rewards, values, next_values, termination, done, targets, discount,
+                         mask=None):
+  """brax's (IMPALA's) policy advantages: r_t + discount * v_{t+1} - V(s_t), where v_{t+1}
+  is the lambda-return ``targets`` of the next step in the segment, or V(s'_t) where the
+  episode or the segment ends there. Unlike GAE the first step's lookahead is not weighted
+  by lambda. Arguments as ``gae``'s (``targets`` from it); returns float32 [T, ...]."""
+  next_targets = jnp.concatenate([targets[1:], next_values[-1:]], axis=0)
+  next_targets = jnp.where(done > 0, next_values, next_targets)
+  adv = rewards + discount * (1.0 - termination) * next_targets - values
+  return adv if mask is None else adv * mask
+
+
 def ppo_loss(params, actor_critic, obs, raw_action, old_log_prob, advantages, targets,
              hparams, policy_term=None, term_data=None, entropy_noise=None):
   """The PPO objective on one minibatch, to be minimised.

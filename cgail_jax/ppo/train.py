@@ -93,10 +93,11 @@ class PPO:
     swap = lambda x: jnp.swapaxes(x, 0, 1)  # scan over T
     done = jnp.maximum(traj.termination, traj.truncation)
     mask = swap(1.0 - traj.truncation) if self.config.truncation == "mask" else None
-    adv, targets = losses.gae(
-        swap(rewards * hparams.reward_scale), swap(value(traj.obs)),
-        swap(value(traj.next_obs)), swap(traj.termination), swap(done),
-        hparams.discount, hparams.gae_lambda, mask)
+    args = (swap(rewards * hparams.reward_scale), swap(value(traj.obs)),
+            swap(value(traj.next_obs)), swap(traj.termination), swap(done))
+    adv, targets = losses.gae(*args, hparams.discount, hparams.gae_lambda, mask)
+    if self.config.advantage_estimator == "lookahead":
+      adv = losses.lookahead_advantages(*args, targets, hparams.discount, mask)
     return swap(adv), swap(targets)
 
   def learn(self, hparams: PPOHParams, state: TrainState, traj: Transition, rewards, key,

@@ -13,6 +13,7 @@ from cgail_jax.normalization import RunningStats
 
 
 TRUNCATIONS = ("bootstrap", "mask")
+ADVANTAGE_ESTIMATORS = ("gae", "lookahead")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,6 +49,10 @@ class PPOConfig:
   """At a time-limit step: "bootstrap" (the TD error uses V of the true next state) or
   "mask" (brax's: the step's TD error is zeroed, so it adds nothing to the value target
   or the advantages): ``TRUNCATIONS``."""
+  advantage_estimator: str = "gae"
+  """The policy's advantages: "gae" (GAE(lambda)) or "lookahead" (brax's:
+  r + discount * lambda-return of the next step - V, ``losses.lookahead_advantages``); the
+  value targets are the lambda-returns either way: ``ADVANTAGE_ESTIMATORS``."""
   adam_eps: float = 1e-5
   """Adam's epsilon (brax's PPO: optax.adam's default, 1e-8)."""
   normalize_advantages: bool = True
@@ -68,6 +73,9 @@ class PPOConfig:
     if self.truncation not in TRUNCATIONS:
       raise ValueError(f"truncation must be one of {', '.join(TRUNCATIONS)}, "
                        f"got {self.truncation!r}")
+    if self.advantage_estimator not in ADVANTAGE_ESTIMATORS:
+      raise ValueError(f"advantage_estimator must be one of {', '.join(ADVANTAGE_ESTIMATORS)}"
+                       f", got {self.advantage_estimator!r}")
     if not self.adam_eps > 0:
       raise ValueError(f"adam_eps must be > 0, got {self.adam_eps}")
     networks.check_std_mode(self.policy_std, "policy_std")
