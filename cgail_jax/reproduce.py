@@ -79,11 +79,16 @@ DEVICE_S_NOTE = ("device_s is the summed wall time of the runs (each runner.run 
                  "time on the device, since JAX gives no separate device clock; wall_s adds "
                  "the checks and the writing of this tree")
 _RUN = RunConfig()  # the runner's defaults
-# The paper's comparison (C-GAIL's gains and GAIL, one program) first: a deadline cuts the
-# baselines, not it. Cheapest first, as before, left C-GAIL one chunk of ten on Ant and on
-# Hopper (one H200, 2026-12-14, --deadline-seconds 335 / 320: BC, DAgger and AIRL took
-# 250-270 s of it; results/README.md).
-RUN_ORDER = ("cgail", "bc", "dagger", "airl")
+# Under a deadline each program gets a share of the time left, in proportion to these
+# weights among the programs still to run, so none is starved. The weights are seconds
+# measured alone on one card at the Table 1 settings (3M env steps, 256 envs, 2026-12-14):
+# BC 56, DAgger 101, AIRL 131 (H200, Ant); C-GAIL/GAIL 200 is an estimate (Hopper's 2M steps
+# took 119 s of training on an H100). Before: C-GAIL first with all the time left, so on a
+# card shared by two tasks (H100, Walker2d and HalfCheetah) it took 463 of 535 s and left BC
+# and DAgger one chunk each and AIRL none; cheapest first without shares had left C-GAIL
+# one chunk of ten (Ant, Hopper). C-GAIL runs last, taking what the baselines leave.
+RUN_ORDER = ("bc", "dagger", "airl", "cgail")
+PROGRAM_WEIGHTS = {"bc": 56.0, "dagger": 101.0, "airl": 131.0, "cgail": 200.0}
 DEADLINE_MARGIN_S = 60.0
 
 
@@ -117,10 +122,12 @@ class Args:
   """Per program: stop after the chunk that passes this wall time, or before one that would
   (timed by the fastest chunk so far)."""
   deadline_seconds: float | None = None
-  """Whole task: each program's --max-seconds is also cut to this many seconds from the
-  start less DEADLINE_MARGIN_S (the writing, and slack), so a task aims at one device
-  command; C-GAIL/GAIL run first, then bc, dagger, airl (RUN_ORDER). A program always runs one
-  chunk, so a late one can still overrun; the tree written after each program stays."""
+  """Whole task: this many seconds from the start less DEADLINE_MARGIN_S (the writing, and
+  slack) are shared among the programs, each program's --max-seconds cut to its
+  PROGRAM_WEIGHTS share of what is left when it starts, so a task aims at one device
+  command; bc, dagger, airl run first and C-GAIL/GAIL last, with what they leave
+  (RUN_ORDER). A program always runs one chunk, so it can overrun its share; the tree
+  written after each program stays."""
 
 
 class Method(NamedTuple):
@@ -172,11 +179,16 @@ def plan(args: Args) -> list[Program]:
   return programs
 
 
-def program_seconds(args: Args, elapsed: float) -> float | None:
-  """The --max-seconds of the next program, ``elapsed`` seconds into the task."""
+def program_seconds(args: Args, elapsed: float, name: str | None = None,
+                    pending: tuple[str, ...] = ()) -> float | None:
+  """The --max-seconds of program ``name``, ``elapsed`` seconds into the task, with
+  ``pending`` (``name`` among them) still to run: its PROGRAM_WEIGHTS share of the deadline
+  left (all of it when ``name`` is None or runs alone)."""
   if args.deadline_seconds is None:
     return args.max_seconds
   left = max(0.0, args.deadline_seconds - elapsed - DEADLINE_MARGIN_S)
+  if name is not None and pending:
+    left *= PROGRAM_WEIGHTS[name] / sum(PROGRAM_WEIGHTS[p] for p in pending)
   return left if args.max_seconds is None else min(args.max_seconds, left)
 
 
@@ -278,9 +290,12 @@ def reproduce(args: Args, command: str | None = None) -> Path:
   check(args, programs)
   ref = reference(args.env)
   done, run_evals, timing, used = [], {}, {}, {}
-  for p in sorted(programs, key=lambda p: RUN_ORDER.index(p.name)):
+  ordered = sorted(programs, key=lambda p: RUN_ORDER.index(p.name))
+  for i, p in enumerate(ordered):
     t0 = time.time()
-    config = dataclasses.replace(p.config, max_seconds=program_seconds(args, t0 - started))
+    pending = tuple(q.name for q in ordered[i:])
+    config = dataclasses.replace(
+        p.config, max_seconds=program_seconds(args, t0 - started, p.name, pending))
     run_dir = runner.run(config)
     used[p.name] = config
     run_evals[p.name] = json.loads((run_dir / "eval.json").read_text())

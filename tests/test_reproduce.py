@@ -117,7 +117,7 @@ def test_run_json_records_the_reproduction(tree):
   assert run["task"] == TASK and run["command"] == "pytest"
   assert "device" in run["device_s_note"] and run["device"] and run["commit"]
   programs = run["programs"]
-  assert list(programs) == ["cgail", "bc", "dagger", "airl"]  # the order they ran
+  assert list(programs) == ["bc", "dagger", "airl", "cgail"]  # the order they ran
   assert run["complete"] is True
   assert run["device_s"] == pytest.approx(sum(p["run_wall_s"] for p in programs.values()),
                                           abs=0.5)
@@ -147,16 +147,26 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
 
 
-def test_deadline_cuts_each_program_to_the_time_left(tmp_path):
-  margin = reproduce.DEADLINE_MARGIN_S
-  limit = lambda **kw: lambda elapsed: reproduce.program_seconds(tiny(tmp_path, **kw), elapsed)
+def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
+  margin, weights = reproduce.DEADLINE_MARGIN_S, reproduce.PROGRAM_WEIGHTS
+  limit = lambda *extra, **kw: lambda elapsed: reproduce.program_seconds(
+      tiny(tmp_path, **kw), elapsed, *extra)
   assert limit()(100.0) is None and limit(max_seconds=50.0)(100.0) == 50.0
   deadline = limit(deadline_seconds=500.0)
   assert deadline(0.0) == 500.0 - margin and deadline(340.0) == 100.0 and deadline(480.0) == 0.0
   assert limit(deadline_seconds=500.0, max_seconds=30.0)(100.0) == 30.0
-  # C-GAIL/GAIL (the paper's comparison) first, so a deadline cuts the baselines
+  # baselines first, C-GAIL/GAIL last with what they leave
   names = [p.name for p in reproduce.plan(tiny(tmp_path))]
-  assert sorted(names, key=reproduce.RUN_ORDER.index) == ["cgail", "bc", "dagger", "airl"]
+  order = sorted(names, key=reproduce.RUN_ORDER.index)
+  assert order == ["bc", "dagger", "airl", "cgail"]
+  total = sum(weights.values())
+  bc = limit("bc", tuple(order), deadline_seconds=500.0)(0.0)
+  assert bc == pytest.approx((500.0 - margin) * weights["bc"] / total)
+  # 200 s in, AIRL and C-GAIL left: AIRL gets its part of the 240 s
+  airl = limit("airl", ("airl", "cgail"), deadline_seconds=500.0)(200.0)
+  assert airl == pytest.approx(240.0 * weights["airl"] / (weights["airl"] + weights["cgail"]))
+  assert limit("cgail", ("cgail",), deadline_seconds=500.0)(200.0) == pytest.approx(240.0)
+  assert limit("bc", tuple(order), deadline_seconds=500.0, max_seconds=10.0)(0.0) == 10.0
 
 
 @pytest.mark.parametrize("setup, overrides, message", [
