@@ -43,6 +43,12 @@ class ExpertRecipe:
 # on one H200 at 4096 envs it reached 1259 at 31M steps against brax's 3325. This setting on
 # one H100 (expert_training_ant_swimmer-2026-12-14-NVIDIA_H100_80GB_HBM3.md): Ant 1355 at 21M
 # (old: 449, brax: 2234 at 18.7M), still climbing.
+# Per-minibatch advantages (brax's; `train_expert.py --advantages minibatch`) did better
+# on Ant at 4096 envs on one H100 (1677 at 21.3M steps against 950 per epoch, brax 2719;
+# ppo_throughput_ant-2026-12-14-NVIDIA_H100_80GB_HBM3.md) and at 1024 on the CPU (worst
+# point of two seeds 195, 192 against 56, 65; ppo_throughput_ant-2026-12-14-cpu-10.md), but
+# at 256 envs, Table 1's setting, both seeds ended lower (800, 1244 against 1111, 1454; -11
+# to -13, within Ant's chunk-to-chunk evaluation noise), so the recipes keep per-epoch.
 _POLICY = dict(policy_std="softplus", advantages_per_epoch=True)
 _LOCOMOTION = PPOConfig(num_envs=4096, unroll_length=20, num_unrolls=4,
                         num_minibatches=32, num_epochs=8, **_POLICY)

@@ -47,6 +47,11 @@ class Args:
   action_squash: str | None = None
   """How Gaussian samples become actions: clip (to [-1, 1]) or tanh (brax's PPO, with the
   tanh Jacobian in the entropy); default: the recipe's. Saved in expert.json."""
+  advantages: str | None = None
+  """When PPO recomputes advantages and value targets: iteration (once, before the
+  epochs), epoch (before every epoch) or minibatch (for every minibatch, brax's; better on
+  Ant at 1024-4096 envs, benchmarks/results/ppo_throughput_ant-2026-12-14-*); default:
+  the recipe's."""
   out: Path | None = None
   """Run directory (default runs/experts/<env>-s<seed>-<time>)."""
   resume: Path | None = None
@@ -75,6 +80,13 @@ def build(args: Args):
     config = dataclasses.replace(config, policy_std=args.policy_std)
   if args.action_squash is not None:
     config = dataclasses.replace(config, action_squash=args.action_squash)
+  if args.advantages is not None:
+    if args.advantages not in ADVANTAGES:
+      raise ValueError(f"--advantages must be one of {', '.join(ADVANTAGES)}, "
+                       f"got {args.advantages!r}")
+    config = dataclasses.replace(
+        config, advantages_per_epoch=args.advantages == "epoch",
+        advantages_per_minibatch=args.advantages == "minibatch")
   config.validate()
   overrides = {k: getattr(args, k) for k in
                ("learning_rate", "entropy_cost", "discount", "reward_scale")
@@ -205,6 +217,7 @@ def main(args: Args) -> None:
 
 
 KEEP = ("best", "last")
+ADVANTAGES = ("iteration", "epoch", "minibatch")
 
 
 def _candidate(state, chunk: int, chunk_steps: int, row: dict) -> dict:

@@ -44,3 +44,19 @@ def test_divergence_saves_the_best_chunk_and_exits_3(tmp_path, monkeypatch, caps
   assert info["env_steps"] == info["selected_chunk"] * 40960 / 4
   evaluation = json.loads((tmp_path / "run" / "eval.json").read_text())
   assert evaluation.items() <= info.items()  # expert.json adds the network's description
+
+
+def test_advantages_flag_sets_the_recipe_switches_and_refuses_a_bad_value(tmp_path, capsys):
+  script = load_script()
+  recipe = script.build(script.Args(env="ant"))[0]
+  assert (recipe.advantages_per_epoch, recipe.advantages_per_minibatch) == (True, False)
+  for value, expected in (("iteration", (False, False)), ("epoch", (True, False)),
+                          ("minibatch", (False, True))):
+    config = script.build(script.Args(env="ant", advantages=value))[0]
+    assert (config.advantages_per_epoch, config.advantages_per_minibatch) == expected
+  out = tmp_path / "run"
+  args = script.Args(env="pointmass", advantages="sometimes", out=out)
+  assert cli.guarded(lambda: script.main(args)) == 2
+  assert ("--advantages must be one of iteration, epoch, minibatch, got 'sometimes'"
+          in capsys.readouterr().err)
+  assert not out.exists()
