@@ -179,16 +179,15 @@ def plan(args: Args) -> list[Program]:
   return programs
 
 
-def program_seconds(args: Args, elapsed: float, name: str | None = None,
-                    pending: tuple[str, ...] = ()) -> float | None:
+def program_seconds(args: Args, elapsed: float, name: str,
+                    pending: tuple[str, ...]) -> float | None:
   """The --max-seconds of program ``name``, ``elapsed`` seconds into the task, with
   ``pending`` (``name`` among them) still to run: its PROGRAM_WEIGHTS share of the deadline
-  left (all of it when ``name`` is None or runs alone)."""
+  left (all of it for the last)."""
   if args.deadline_seconds is None:
     return args.max_seconds
   left = max(0.0, args.deadline_seconds - elapsed - DEADLINE_MARGIN_S)
-  if name is not None and pending:
-    left *= PROGRAM_WEIGHTS[name] / sum(PROGRAM_WEIGHTS[p] for p in pending)
+  left *= PROGRAM_WEIGHTS[name] / sum(PROGRAM_WEIGHTS[p] for p in pending)
   return left if args.max_seconds is None else min(args.max_seconds, left)
 
 

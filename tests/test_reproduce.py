@@ -149,10 +149,10 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
 
 def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
   margin, weights = reproduce.DEADLINE_MARGIN_S, reproduce.PROGRAM_WEIGHTS
-  limit = lambda *extra, **kw: lambda elapsed: reproduce.program_seconds(
-      tiny(tmp_path, **kw), elapsed, *extra)
+  limit = lambda name="cgail", pending=("cgail",), **kw: lambda elapsed: (
+      reproduce.program_seconds(tiny(tmp_path, **kw), elapsed, name, pending))
   assert limit()(100.0) is None and limit(max_seconds=50.0)(100.0) == 50.0
-  deadline = limit(deadline_seconds=500.0)
+  deadline = limit(deadline_seconds=500.0)  # the last program: all that is left
   assert deadline(0.0) == 500.0 - margin and deadline(340.0) == 100.0 and deadline(480.0) == 0.0
   assert limit(deadline_seconds=500.0, max_seconds=30.0)(100.0) == 30.0
   # baselines first, C-GAIL/GAIL last with what they leave
