@@ -228,6 +228,35 @@ def test_alpha_zero_is_d_only_controlled_gail_exactly_and_alpha_acts(learners):
   assert np.all(np.asarray(metrics["gen_control/cost"])[0] == 0.0)
 
 
+def test_generator_term_rides_per_minibatch_advantages():
+  """With brax's per-minibatch advantages (rows are whole segments, so the term's per-sample
+  data are regrouped with them) and tanh actions: alpha = 0 is still exactly D-only
+  control, and alpha < 0 still moves the policy."""
+  raw = PointMass()
+  expert = demos.load("pointmass").replace(meta={})
+  ppo = PPO.create(PPOConfig(num_envs=8, unroll_length=10, num_unrolls=2, num_minibatches=4,
+                             num_epochs=1, policy_hidden=(16, 16), value_hidden=(32, 32),
+                             advantages_per_minibatch=True, action_squash="tanh"),
+                   envs.wrap_for_training(raw, EPISODE), raw.action_size)
+  config = AdversarialConfig("gail", (32, 32), 2, 64)
+  on = gc.GeneratorControlConfig(fit_steps=50)
+  ends = []
+  for adv, alpha in ((Adversarial.create(ppo, config, expert), 0.0),
+                     (Adversarial.create(ppo, dataclasses.replace(config, generator_control=on),
+                                         expert), 0.0),
+                     (Adversarial.create(ppo, dataclasses.replace(config, generator_control=on),
+                                         expert), -0.1)):
+    hp = AdversarialHParams(PPOHParams(learning_rate=1e-3), 1.0, 1e-3, alpha).as_arrays()
+    state = jax.jit(lambda k: adv.init(k, 2, 2))(jax.random.PRNGKey(0))
+    state, _ = jax.jit(lambda h, s, k: adv.train_step(h, s, k, expert))(
+        hp, state, jax.random.PRNGKey(1))
+    ends.append(jax.tree.leaves(state.ppo.params))
+  for a, b in zip(ends[0], ends[1]):
+    np.testing.assert_array_equal(a, b)
+  assert all(np.all(np.isfinite(x)) for x in ends[2])
+  assert max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(ends[1], ends[2])) > 1e-7
+
+
 # --- run.py -----------------------------------------------------------------------------------
 
 def run_guarded(capsys, **kwargs):
