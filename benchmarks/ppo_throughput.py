@@ -42,7 +42,8 @@ class Args:
   default: clipped), +epoch-gae or +mb-gae (advantages recomputed before every epoch, or
   for every minibatch as brax does; default: once per iteration), +trunc-mask (brax's
   time-limit handling; default: bootstrap), +adam-eps8 (Adam eps 1e-8, brax's; default
-  1e-5), +lookahead (brax's policy advantages; default: GAE), e.g. softplus+tanh+epoch-gae."""
+  1e-5), +lookahead (brax's policy advantages; default: GAE), +init1 (the policy's output
+  layer initialised LeCun uniform, brax's; default: scale 0.01), e.g. softplus+tanh+epoch-gae."""
   skip_brax: bool = False
   seed: int = 0
   """Ours: init key seed, training key seed + 1; brax's trainer: seed + 1 (0: the keys of
@@ -73,6 +74,7 @@ VARIANT_OPTIONS = {
     "trunc-mask": {"truncation": "mask"},
     "adam-eps8": {"adam_eps": 1e-8},
     "lookahead": {"advantage_estimator": "lookahead"},
+    "init1": {"policy_out_scale": 1.0},
 }
 # What a variant does not name is PPOConfig's default, not the task recipe's.
 VARIANT_DEFAULTS = {name: getattr(PPOConfig(), name)

@@ -87,6 +87,9 @@ class GaussianPolicy(nn.Module):
   std_mode: str = "vector"
   min_std: float = 1e-3
   action_squash: str = "clip"
+  out_scale: float = 0.01
+  """Variance scale of the output layer's initial weights: 0.01 starts every state at the
+  same action distribution; 1.0 is LeCun uniform, brax's PPO networks' init."""
 
   @nn.compact
   def __call__(self, obs):
@@ -94,10 +97,11 @@ class GaussianPolicy(nn.Module):
     check_std_mode(self.std_mode)
     if self.std_mode == "softplus":
       out = MLP(self.hidden_sizes, 2 * self.action_size, self.activation,
-                out_scale=0.01)(obs)
+                out_scale=self.out_scale)(obs)
       mean, pre_std = jnp.split(out, 2, axis=-1)
       return mean, jnp.log(jax.nn.softplus(pre_std) + self.min_std)
-    mean = MLP(self.hidden_sizes, self.action_size, self.activation, out_scale=0.01)(obs)
+    mean = MLP(self.hidden_sizes, self.action_size, self.activation,
+               out_scale=self.out_scale)(obs)
     log_std = self.param(
         "log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
     return mean, jnp.broadcast_to(log_std, mean.shape)
@@ -212,10 +216,12 @@ def make_actor_critic(action_size: int,
                       policy_hidden: Sequence[int] = (256, 256),
                       value_hidden: Sequence[int] = (256, 256),
                       activation: str = "swish", std_mode: str = "vector",
-                      action_squash: str = "clip") -> ActorCritic:
+                      action_squash: str = "clip",
+                      policy_out_scale: float = 0.01) -> ActorCritic:
   check_squash(action_squash)
   return ActorCritic(
       policy=GaussianPolicy(action_size, tuple(policy_hidden), activation,
-                            std_mode=std_mode, action_squash=action_squash),
+                            std_mode=std_mode, action_squash=action_squash,
+                            out_scale=policy_out_scale),
       value=ValueNetwork(tuple(value_hidden), activation),
   )

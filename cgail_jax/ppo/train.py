@@ -51,7 +51,8 @@ class PPO:
     config.validate()
     ac = networks.make_actor_critic(action_size, config.policy_hidden,
                                     config.value_hidden, config.activation,
-                                    config.policy_std, config.action_squash)
+                                    config.policy_std, config.action_squash,
+                                    config.policy_out_scale)
     return cls(config, env, ac)
 
   @property

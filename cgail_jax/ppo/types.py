@@ -55,6 +55,9 @@ class PPOConfig:
   value targets are the lambda-returns either way: ``ADVANTAGE_ESTIMATORS``."""
   adam_eps: float = 1e-5
   """Adam's epsilon (brax's PPO: optax.adam's default, 1e-8)."""
+  policy_out_scale: float = 0.01
+  """Initial scale of the policy's output layer (``networks.GaussianPolicy.out_scale``;
+  brax's PPO: 1.0, LeCun uniform)."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
 
@@ -78,6 +81,8 @@ class PPOConfig:
                        f", got {self.advantage_estimator!r}")
     if not self.adam_eps > 0:
       raise ValueError(f"adam_eps must be > 0, got {self.adam_eps}")
+    if not self.policy_out_scale > 0:
+      raise ValueError(f"policy_out_scale must be > 0, got {self.policy_out_scale}")
     networks.check_std_mode(self.policy_std, "policy_std")
     networks.check_squash(self.action_squash)
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
