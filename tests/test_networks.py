@@ -55,3 +55,13 @@ def test_expert_round_trip_keeps_its_std_mode(tmp_path, mode):
   got = loaded.actor_critic.policy.apply(loaded.policy_params, loaded.obs_stats.normalize(obs))
   for e, g in zip(expected, got):
     np.testing.assert_array_equal(e, g)
+
+
+def test_out_scale_sets_the_output_layers_initial_weight_variance():
+  # Variance scaling, fan-in, uniform: Var(W) = scale / fan_in, so std(W) ~ sqrt(scale / 64).
+  obs = jnp.zeros((1, 7))
+  for scale in (0.01, 1.0):
+    policy = networks.GaussianPolicy(3, (64,), out_scale=scale)
+    kernel = policy.init(jax.random.PRNGKey(0), obs)["params"]["MLP_0"]["Dense_1"]["kernel"]
+    np.testing.assert_allclose(float(jnp.std(kernel)), np.sqrt(scale / 64), rtol=0.15)
+  assert networks.GaussianPolicy(3).out_scale == 0.01  # the default stays the old init
