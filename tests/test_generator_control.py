@@ -241,16 +241,16 @@ def test_generator_term_rides_per_minibatch_advantages():
   config = AdversarialConfig("gail", (32, 32), 2, 64)
   on = gc.GeneratorControlConfig(fit_steps=50)
   ends = []
-  for adv, alpha in ((Adversarial.create(ppo, config, expert), 0.0),
-                     (Adversarial.create(ppo, dataclasses.replace(config, generator_control=on),
-                                         expert), 0.0),
-                     (Adversarial.create(ppo, dataclasses.replace(config, generator_control=on),
-                                         expert), -0.1)):
-    hp = AdversarialHParams(PPOHParams(learning_rate=1e-3), 1.0, 1e-3, alpha).as_arrays()
-    state = jax.jit(lambda k: adv.init(k, 2, 2))(jax.random.PRNGKey(0))
-    state, _ = jax.jit(lambda h, s, k: adv.train_step(h, s, k, expert))(
-        hp, state, jax.random.PRNGKey(1))
-    ends.append(jax.tree.leaves(state.ppo.params))
+  # alpha is traced: the controlled program is compiled once and run at 0 and -0.1.
+  for adv, alphas in ((Adversarial.create(ppo, config, expert), (0.0,)),
+                      (Adversarial.create(ppo, dataclasses.replace(config, generator_control=on),
+                                          expert), (0.0, -0.1))):
+    init = jax.jit(lambda k: adv.init(k, 2, 2))
+    step = jax.jit(lambda h, s, k: adv.train_step(h, s, k, expert))
+    for alpha in alphas:
+      hp = AdversarialHParams(PPOHParams(learning_rate=1e-3), 1.0, 1e-3, alpha).as_arrays()
+      state, _ = step(hp, init(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
+      ends.append(jax.tree.leaves(state.ppo.params))
   for a, b in zip(ends[0], ends[1]):
     np.testing.assert_array_equal(a, b)
   assert all(np.all(np.isfinite(x)) for x in ends[2])
