@@ -88,7 +88,7 @@ class GaussianPolicy(nn.Module):
   min_std: float = 1e-3
   action_squash: str = "clip"
   out_scale: float = 0.01
-  """Variance scale of the output layer's initial weights: 0.01 starts every state at the
+  """Variance scale of the output layer's initial weights: 0.01 starts every state near the
   same action distribution; 1.0 is LeCun uniform, brax's PPO networks' init."""
 
   @nn.compact
