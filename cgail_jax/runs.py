@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import shutil
 import time
 from pathlib import Path
@@ -175,10 +176,17 @@ def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[st
 def accelerator_note() -> str | None:
   """A warning line when JAX sees no accelerator, else None."""
   platforms = {d.platform for d in jax.devices()}
-  if platforms <= {"cpu"}:
-    return ("no GPU/TPU visible to JAX: running on the CPU, which is 100-1000x slower "
-            "than one GPU for MJX tasks")
-  return None
+  if not platforms <= {"cpu"}:
+    return None
+  note = ("no GPU/TPU visible to JAX: running on the CPU, which is 100-1000x slower "
+          "than one GPU for MJX tasks")
+  if len(os.sched_getaffinity(0)) > 1:
+    # jaxlib 0.10.2 on 2 cores: each batched Cholesky kernel (MJX factors its mass matrix
+    # every step) waits on the intra-op pool it runs in; as many at once as the pool has
+    # threads and the process hangs at 0% CPU (README, "Known problems").
+    note += ("; if it stalls at 0% CPU, rerun under `taskset -c 0` (a jaxlib CPU "
+             "deadlock, README 'Known problems')")
+  return note
 
 
 def read_metrics(path) -> dict[str, list[float]]:
