@@ -488,17 +488,20 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
   for t, tr in results.items():
     if not tr.run:
       continue
-    incomplete = ("" if tr.run.get("complete", True) else
-                  " (incomplete: stopped before all its programs ran)")
+    incomplete = " (incomplete: stopped before all its programs ran)"
     if tr.run.get("sources"):  # a tree merged from several runs (reproduce.merge_programs)
+      sources = tr.run["sources"]
       runs += [f"- {t} ({', '.join(s.get('programs', []))}): device {s.get('device', '?')}, "
                f"{s.get('date', '?')}, commit {s.get('commit', '?')}"
-               for s in tr.run["sources"]]
-      runs[-1] += incomplete
+               + (incomplete if s.get("complete") is False else "") for s in sources]
+      if (not tr.run.get("complete", True)
+          and not any(s.get("complete") is False for s in sources)):
+        # merged before sources kept their own flag: which run stopped is not recorded
+        runs.append(f"- {t}: one of these runs stopped before all its programs ran")
     else:
       runs.append(f"- {t}: device {tr.run.get('device', '?')}, wall "
                   f"{tr.run.get('wall_s', '?')} s, commit {tr.run.get('commit', '?')}"
-                  + incomplete)
+                  + ("" if tr.run.get("complete", True) else incomplete))
   if runs:
     parts += ["", "# Runs", "", *runs]
   return "\n".join(parts) + "\n"

@@ -431,7 +431,8 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
     return {k: run.get(k) for k in PROVENANCE_KEYS}
 
   sources = mine.get("sources") or [dict(provenance(mine), args=mine.get("args"),
-                                         programs=list(mine["programs"]))]
+                                         programs=list(mine["programs"]),
+                                         complete=bool(mine.get("complete", True)))]
   merged = {k: v for k, v in mine.items() if k != "args"}  # each source keeps its own
   merged["programs"] = {}
   for name, entry in mine["programs"].items():  # stamp the programs that stay
@@ -450,7 +451,8 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   for s in sources:
     s["programs"] = [p for p in s["programs"] if p not in programs]
   sources = [s for s in sources if s["programs"]]
-  sources.append(dict(provenance(theirs), args=theirs.get("args"), programs=list(programs)))
+  sources.append(dict(provenance(theirs), args=theirs.get("args"), programs=list(programs),
+                      complete=bool(theirs.get("complete", True))))
   merged["sources"] = sources
   merged["complete"] = bool(mine.get("complete", True)) and bool(theirs.get("complete", True))
   merged["wall_s"] = None  # several runs: each program's run_wall_s stands

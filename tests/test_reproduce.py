@@ -6,6 +6,7 @@ existing tree is refused before anything runs. CPU, about a minute (compilation-
 import csv
 import importlib.util
 import json
+import shutil
 import subprocess
 import sys
 
@@ -264,6 +265,28 @@ def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypa
   assert "(incomplete" in report.render_report(report.load_results(args.results))
 
 
+
+def test_report_marks_only_the_merged_run_that_stopped(tree, tmp_path):
+  args, _ = tree
+  results = tmp_path / "results"
+  shutil.copytree(args.results / TASK, results / TASK)
+  run = read_json(results / TASK / "run.json")
+  source = {"device": "h100", "date": "2026-12-14", "commit": "c1", "command": "x"}
+  run["sources"] = [dict(source, programs=["cgail"], complete=False),
+                    dict(source, commit="c2", programs=["bc"], complete=True)]
+  run["complete"] = False
+  (results / TASK / "run.json").write_text(json.dumps(run))
+  lines = report.render_report(report.load_results(results)).splitlines()
+  assert f"- {TASK} (cgail): device h100, 2026-12-14, commit c1 (incomplete" in lines[-2]
+  assert lines[-1] == f"- {TASK} (bc): device h100, 2026-12-14, commit c2"
+  for s in run["sources"]:  # a tree merged before sources kept the flag: said per task
+    del s["complete"]
+  (results / TASK / "run.json").write_text(json.dumps(run))
+  lines = report.render_report(report.load_results(results)).splitlines()
+  assert "(incomplete" not in "\n".join(lines[-3:])
+  assert lines[-1] == f"- {TASK}: one of these runs stopped before all its programs ran"
+
+
 def _task_tree(root, name, device, programs, ref=(1.0, 2.0, 30.0, 4.0), task="hopper"):
   """A minimal reproduce tree: reference.json, run.json and one eval.json per method."""
   d = root / name
@@ -300,6 +323,7 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
       ("h100", ["cgail", "bc"]), ("h200", ["dagger"])]
   assert run["device_s"] == 30.0 and run["wall_s"] is None and "args" not in run
   assert [s["args"] for s in run["sources"]] == [{"env": "h100"}, {"env": "h200"}]
+  assert [s["complete"] for s in run["sources"]] == [True, True]
   # replacing a program needs --force; the old program's method dirs go
   with pytest.raises(FileExistsError, match="already holds program 'bc'"):
     reproduce.merge_programs(into, source, ["bc"])
