@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from cgail_jax import cli, runner
+from cgail_jax import cli, runner, runs
 from cgail_jax.config import RunConfig
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -97,3 +97,11 @@ def test_git_commit_from_the_environment_wins(monkeypatch):
   assert cli.git_commit() == "f" * 40
   monkeypatch.delenv("CGAIL_GIT_COMMIT")
   assert cli.git_commit() != "f" * 40
+
+
+def test_cpu_note_names_the_one_core_workaround_only_where_it_applies(monkeypatch):
+  monkeypatch.setattr(runs.os, "sched_getaffinity", lambda pid: {0, 1})
+  note = runs.accelerator_note()  # the tests run on the CPU
+  assert note.startswith("no GPU/TPU visible") and "taskset -c 0" in note
+  monkeypatch.setattr(runs.os, "sched_getaffinity", lambda pid: {0})
+  assert "taskset" not in runs.accelerator_note()
