@@ -265,7 +265,6 @@ def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypa
   assert "(incomplete" in report.render_report(report.load_results(args.results))
 
 
-
 def test_report_marks_only_the_merged_run_that_stopped(tree, tmp_path):
   args, _ = tree
   results = tmp_path / "results"
