@@ -29,8 +29,14 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
   that passes it, or sooner: after a chunk when the next one, timed as the fastest so far
   (evaluation and saving included), would end past it. At least one chunk runs; the
   checkpoint lets ``--resume`` continue.
+
+  ``time/wall_s`` counts on from the run's previous sessions (the last value of its
+  metrics.csv, ``runs.cumulative_wall``) when ``start_chunk`` > 0, so the column is the
+  run's whole training time; ``max_seconds`` is this session's budget.
   """
   logger = runs.MetricsLogger(run)
+  previous = runs.read_metrics(run.path).get("time/wall_s", []) if start_chunk > 0 else []
+  wall_offset = (runs.cumulative_wall(previous) or [0.0])[-1]
   start = time.time()
   done = start_chunk
   bar = tqdm(total=num_chunks, initial=start_chunk, desc=desc, unit="chunk",
@@ -47,7 +53,7 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
       row = summarize(metrics)
       if evaluate is not None:
         row.update(evaluate(state, chunk))
-      row["time/wall_s"] = time.time() - start
+      row["time/wall_s"] = wall_offset + time.time() - start
       logger.log(env_steps, row)
       run.save_checkpoint(chunk + 1, {"state": state, "key": key})
       done = chunk + 1

@@ -44,13 +44,19 @@ Written (the layout ``cgail_jax/report.py`` reads)::
 
     <results>/<task>/run.json      task, device, commit, command, wall_s, device_s, configs,
                                    complete (false while programs remain: the tree is
-                                   rewritten after each program)
+                                   rewritten after each program), collected, and per
+                                   program the run's commits and devices (first and last
+                                   session)
     <results>/<task>/reference.json  random and expert return mean/std (demo sidecar)
     <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
                                                        airl bc dagger
 
 The run directories go to ``<runs-dir>/<program>`` (default ``runs/reproduce/<task>``),
-never inside ``<results>/<task>``, where every folder is read as a method.
+never inside ``<results>/<task>``, where every folder is read as a method. ``--collect``
+trains nothing and writes the tree from those run directories as they stand, e.g. after
+``experiments/run.py --resume`` continued them: each must be the program's run (env, algo,
+k, seeds) with an eval.json of its last checkpoint; times are then summed over the runs'
+sessions, and run.json's device and commit are the runs' (``collected_by`` names this one).
 """
 
 from __future__ import annotations
@@ -67,7 +73,7 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from cgail_jax import checkpoint, cli, demos, envs, experts, report, runner, scores
+from cgail_jax import checkpoint, cli, demos, envs, experts, report, runner, runs, scores
 from cgail_jax.config import RunConfig
 
 METHODS = ("cgail", "gail", "airl", "bc", "dagger")
@@ -78,6 +84,12 @@ DEVICE_S_NOTE = ("device_s is the summed wall time of the runs (each runner.run 
                  "loading, compilation, training chunks, evaluations, checkpoints), i.e. wall "
                  "time on the device, since JAX gives no separate device clock; wall_s adds "
                  "the checks and the writing of this tree")
+COLLECTED_NOTE = ("collected: device_s is the summed training wall time of the runs over all "
+                  "their sessions (the last time/wall_s of each metrics.csv, made cumulative: "
+                  "chunks, compilation, evaluations, checkpoints; not the set-up before each "
+                  "host loop), and so is wall_s; collect_wall_s is the collection's own")
+# config.json args a collected run must share with its program (its other settings stand).
+COLLECT_KEYS = ("env", "algo", "k", "seeds", "seed")
 _RUN = RunConfig()  # the runner's defaults
 # Under a deadline each program gets a share of the time left, in proportion to these
 # weights among the programs still to run, so none is starved. The weights are seconds
@@ -117,7 +129,11 @@ class Args:
   runs_dir: Path | None = None
   """Where the run directories go (None: runs/reproduce/<env>)."""
   force: bool = False
-  """Replace an existing <results>/<env>/ (all of it, whatever --methods) and run dirs."""
+  """Replace an existing <results>/<env>/ (all of it, whatever --methods) and run dirs (with
+  --collect: the tree only)."""
+  collect: bool = False
+  """Train nothing: write <results>/<env>/ from the run directories already under --runs-dir
+  (e.g. after experiments/run.py --resume continued them), one per --methods program."""
   max_seconds: float | None = None
   """Per program: stop after the chunk that passes this wall time, or before one that would
   (timed by the fastest chunk so far)."""
@@ -218,22 +234,54 @@ def check(args: Args, programs: list[Program]) -> None:
   for p in programs:
     p.config.validate()
     out = p.config.out
-    if out.exists() and any(out.iterdir()) and not args.force:
+    if out.exists() and any(out.iterdir()) and not args.force and not args.collect:
       raise FileExistsError(f"{out}: run directory exists (pass --force to replace it, or "
                             "another --runs-dir)")
-  if any(p.config.algo == "dagger" for p in programs):
+  if not args.collect and any(p.config.algo == "dagger" for p in programs):
     path = experts.default_dir(args.env) / experts.EXPERT_JSON
     if not path.is_file():
       raise FileNotFoundError(f"{path}: DAgger needs the task's expert (train it with "
                               "experiments/train_expert.py, or drop dagger from --methods)")
 
 
+def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
+  """--collect: the (config, eval.json, training wall seconds over all sessions) of program
+  ``p``'s run directory; raises with one line unless it is ``p``'s run, evaluated after its
+  last checkpoint."""
+  out = p.config.out
+  drop = " ".join(dict.fromkeys(m.method for m in p.methods))
+  for path in (out, out / runs.CONFIG, out / "eval.json"):
+    if not path.exists():
+      raise FileNotFoundError(f"{path}: not found; --collect needs the {p.name} program's run "
+                              f"(run it first, or drop {drop} from --methods)")
+  ran = checkpoint.read_json(out / runs.CONFIG).get("args", {})
+  want = runner.config_record(p.config)
+  wrong = [f"{k} {ran.get(k)!r}, not {want[k]!r}" for k in COLLECT_KEYS if ran.get(k) != want[k]]
+  if wrong:
+    raise ValueError(f"{out}/{runs.CONFIG}: not the {p.name} program's run: {'; '.join(wrong)} "
+                     "(pass the --methods and --seeds it ran with, or another --runs-dir)")
+  evaluated = checkpoint.read_json(out / "eval.json")
+  chunk, _ = runs.RunDir.open(out).latest_checkpoint()
+  done = evaluated.get("chunks_done")
+  if not isinstance(done, int) or done < chunk:
+    raise ValueError(f"{out}: eval.json is older than the last checkpoint (chunk {chunk}): the "
+                     "run was stopped mid-chunk; finish it with experiments/run.py --resume "
+                     f"{out}")
+  if done != chunk:
+    raise ValueError(f"{out}: eval.json is of chunk {done}, past the last checkpoint (chunk "
+                     f"{chunk}): not this run's evaluation")
+  wall = runs.cumulative_wall(runs.read_metrics(out).get("time/wall_s", []))
+  return runner.from_record(ran), evaluated, (wall[-1] if wall else 0.0)
+
+
 def _label(k: float, seed: int) -> str:
   return f"k={k:g},seed={seed}"
 
 
-def method_eval(m: Method, program: Program, run_eval: dict) -> dict:
-  """The results eval.json of method ``m`` from its program's run eval.json."""
+def method_eval(m: Method, program: Program, run_eval: dict,
+                wall_s: float | None = None) -> dict:
+  """The results eval.json of method ``m`` from its program's run eval.json; ``wall_s`` is
+  the run's training wall time (None: its last session's, all of a run reproduce made)."""
   rows = sorted((r for r in run_eval["runs"] if r["k"] == m.k), key=lambda r: r["seed"])
   if not rows:
     raise ValueError(f"{program.config.out}/eval.json: no runs with k={m.k:g}")
@@ -246,22 +294,26 @@ def method_eval(m: Method, program: Program, run_eval: dict) -> dict:
       "normalized_scores": [r["normalized_score"] for r in rows],
       "steps_per_run": run_eval["steps_per_run"],
       "steps_unit": "gradient steps" if bc else "env steps",
-      "eval_episodes": run_eval["eval_episodes"], "wall_s": run_eval["wall_s_this_session"],
+      "eval_episodes": run_eval["eval_episodes"],
+      "wall_s": run_eval["wall_s_this_session"] if wall_s is None else wall_s,
       "program": program.name, "algo": program.config.algo,
       "run_dir": str(program.config.out)}
 
 
 def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
   """(seed, env_steps, wall_s, return) rows from the run's metrics.csv; for BC env_steps
-  counts gradient steps, the x axis of its metrics."""
+  counts gradient steps, the x axis of its metrics. wall_s is summed over the run's sessions
+  (``runs.cumulative_wall``)."""
   with open(run_dir / "metrics.csv", newline="") as f:
     table = list(csv.DictReader(f))
-  return [(s, int(float(row["env_steps"])), float(row["time/wall_s"]),
-           float(row[f"eval/return[{_label(m.k, s)}]"])) for s in seeds for row in table]
+  walls = runs.cumulative_wall([float(row["time/wall_s"]) for row in table])
+  return [(s, int(float(row["env_steps"])), wall, float(row[f"eval/return[{_label(m.k, s)}]"]))
+          for s in seeds for row, wall in zip(table, walls)]
 
 
-def write_method(task_dir: Path, m: Method, program: Program, run_eval: dict) -> dict:
-  data = method_eval(m, program, run_eval)
+def write_method(task_dir: Path, m: Method, program: Program, run_eval: dict,
+                 wall_s: float | None = None) -> dict:
+  data = method_eval(m, program, run_eval, wall_s)
   d = task_dir / m.name
   d.mkdir(parents=True)
   (d / "eval.json").write_text(json.dumps(data, indent=2) + "\n")
@@ -282,7 +334,8 @@ def reproduce(args: Args, command: str | None = None) -> Path:
 
   The tree is rewritten after each program (``run.json`` has ``"complete": false`` and
   lists the programs done until the last one ends), so a process killed mid-task loses
-  only the program it was running.
+  only the program it was running. With ``args.collect`` nothing runs: every program's
+  run directory is read (``collected_run``), then the tree is written once.
   """
   started = time.time()
   programs = plan(args)
@@ -290,6 +343,13 @@ def reproduce(args: Args, command: str | None = None) -> Path:
   ref = reference(args.env)
   done, run_evals, timing, used = [], {}, {}, {}
   ordered = sorted(programs, key=lambda p: RUN_ORDER.index(p.name))
+  if args.collect:
+    for p in ordered:
+      used[p.name], run_evals[p.name], timing[p.name] = collected_run(p)
+    task_dir, written, run = write_tree(args, ref, ordered, run_evals, timing, used, started,
+                                        command, complete=True)
+    print(summary(args.env, ref, written, run))
+    return task_dir
   for i, p in enumerate(ordered):
     t0 = time.time()
     pending = tuple(q.name for q in ordered[i:])
@@ -309,7 +369,10 @@ def reproduce(args: Args, command: str | None = None) -> Path:
 def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timing: dict,
                used: dict, started: float, command: str | None, complete: bool):
   """Writes ``<results>/<env>/`` for the programs ``done`` (staged, then moved into place,
-  replacing the tree; ``check`` allowed that); returns (task_dir, written, run)."""
+  replacing the tree; ``check`` allowed that); returns (task_dir, written, run).
+
+  ``timing`` holds each program's seconds: its runner.run call's, or with ``args.collect``
+  its run's training time over all sessions, which is then every wall time written."""
   task_dir = args.results / args.env
   staging = runs_dir(args) / "_results"
   if staging.exists():
@@ -317,21 +380,40 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
   staging.mkdir(parents=True)
   (staging / "reference.json").write_text(json.dumps(
       {**ref, "source": str(demos.sidecar_path(demos.demo_path(args.env)))}, indent=2) + "\n")
-  written = {m.name: write_method(staging, m, p, run_evals[p.name])
+  train_wall = {p.name: timing[p.name] if args.collect else
+                run_evals[p.name]["wall_s_this_session"] for p in done}
+  written = {m.name: write_method(staging, m, p, run_evals[p.name], train_wall[p.name])
              for p in done for m in p.methods}
+  sessions = {}  # the run's first session (config.json) and last (eval.json)
+  for p in done:
+    first, last = checkpoint.read_json(p.config.out / runs.CONFIG), run_evals[p.name]
+    sessions[p.name] = {
+        "run_commits": {"first_session": first.get("commit"),
+                        "last_session": last.get("commit")},
+        "run_devices": {"first_session": first.get("device"),
+                        "last_session": last.get("device")}}
+  here = {"device": cli.device_description(), "date": datetime.date.today().isoformat(),
+          "commit": cli.git_commit()}
+  device_s = round(sum(timing.values()), 1)
   run = {
-      "task": args.env, "device": cli.device_description(),
-      "date": datetime.date.today().isoformat(), "commit": cli.git_commit(),
-      "command": command or as_command(args), "args": _record(args), "complete": complete,
-      "wall_s": round(time.time() - started, 1),
-      "device_s": round(sum(timing.values()), 1), "device_s_note": DEVICE_S_NOTE,
+      "task": args.env, **here, "command": command or as_command(args), "args": _record(args),
+      "complete": complete, "collected": args.collect,
+      "wall_s": device_s if args.collect else round(time.time() - started, 1),
+      "device_s": device_s, "device_s_note": COLLECTED_NOTE if args.collect else DEVICE_S_NOTE,
       "programs": {p.name: {
           "methods": [m.name for m in p.methods], "config": runner.config_record(used[p.name]),
           "fixed_horizon": used[p.name].train_fixed_horizon(),
           "normalize_reward": used[p.name].train_normalize_reward(),
           "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),
-          "train_wall_s": run_evals[p.name]["wall_s_this_session"],
-          "steps_per_run": run_evals[p.name]["steps_per_run"]} for p in done}}
+          "train_wall_s": train_wall[p.name],
+          "steps_per_run": run_evals[p.name]["steps_per_run"], **sessions[p.name]}
+          for p in done}}
+  if args.collect:  # the runs' provenance; this collection's apart
+    for key, field in (("device", "run_devices"), ("commit", "run_commits")):
+      run[key] = "; ".join(sorted({v for s in sessions.values() for v in s[field].values()
+                                   if v}))
+    run["collected_by"] = here
+    run["collect_wall_s"] = round(time.time() - started, 1)
   (staging / "run.json").write_text(json.dumps(run, indent=2) + "\n")
   if task_dir.exists():
     shutil.rmtree(task_dir)

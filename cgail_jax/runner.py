@@ -171,7 +171,8 @@ def config_record(cfg: RunConfig) -> dict:
   return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 
-def _from_record(record: dict) -> RunConfig:
+def from_record(record: dict) -> RunConfig:
+  """The RunConfig of a config.json's ``args`` (``config_record``); unknown keys dropped."""
   fields = {f.name: f for f in dataclasses.fields(RunConfig)}
   values = {k: (Path(v) if v is not None and k in ("demos", "out", "resume") else v)
             for k, v in record.items() if k in fields}
@@ -214,7 +215,7 @@ def run(cfg: RunConfig) -> Path:
   resume = cfg.resume
   if resume is not None:
     run_dir = runs.RunDir.open(resume)
-    cfg = dataclasses.replace(_from_record(run_dir.config["args"]), resume=resume,
+    cfg = dataclasses.replace(from_record(run_dir.config["args"]), resume=resume,
                               max_seconds=cfg.max_seconds)
   cfg.validate()
   spec = envs.task_spec(cfg.env)

@@ -20,7 +20,7 @@ import os
 import shutil
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import jax
 import numpy as np
@@ -201,6 +201,22 @@ def read_metrics(path) -> dict[str, list[float]]:
         if v not in ("", None):
           columns.setdefault(k, []).append(float(v))
   return columns
+
+
+def cumulative_wall(values: Sequence[float]) -> list[float]:
+  """A ``time/wall_s`` column made monotone across sessions: each value below the one before
+  starts a session whose clock restarted at 0 (runs resumed before ``loop.train_loop``
+  counted on), so the previous session's last value is added to it and to what follows.
+  [1, 2, 3, 0.5, 1.5] -> [1, 2, 3, 3.5, 4.5]. A restarted session whose first value is not
+  below the last one (its first chunk outlasting the whole session before) cannot be seen.
+  """
+  out, offset, prev = [], 0.0, None
+  for v in values:
+    if prev is not None and v < prev:
+      offset += prev
+    out.append(offset + v)
+    prev = v
+  return out
 
 
 def plateaued(values: list[float], tolerance: float) -> bool:

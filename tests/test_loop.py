@@ -1,4 +1,5 @@
-"""The shared host loop's time limit: it stops before a chunk that would overrun."""
+"""The shared host loop: its time limit (it stops before a chunk that would overrun) and its
+wall clock, which a resumed run continues."""
 
 import types
 
@@ -39,3 +40,39 @@ def test_stops_when_the_next_chunk_would_pass_max_seconds(tmp_path, monkeypatch,
                                    start_chunk=0, num_chunks=len(durations),
                                    env_steps_per_chunk=1, max_seconds=max_seconds)
   assert done == chunks_done and int(state) == chunks_done
+
+
+def test_wall_clock_counts_on_after_resume_but_the_budget_is_per_session(tmp_path,
+                                                                        monkeypatch):
+  clock = Clock()
+  monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=clock.time))
+
+  def chunk_fn(state, key):
+    clock.now += 10
+    return state + 1, key, {"loss": jnp.asarray(0.0)}
+
+  run = runs.RunDir.create(tmp_path / "run", {})
+  session = lambda start, max_seconds: loop.train_loop(
+      run, chunk_fn, jnp.asarray(start), jnp.asarray(0), start_chunk=start, num_chunks=5,
+      env_steps_per_chunk=1, max_seconds=max_seconds)[2]
+  assert session(0, 15.0) == 1
+  clock.now += 500  # the run sits stopped between sessions
+  # 25 s of this session's: two chunks (a cumulative clock, 10 s in already, would stop at one)
+  assert session(1, 25.0) == 3
+  assert session(3, None) == 5
+  assert runs.read_metrics(run.path)["time/wall_s"] == [10, 20, 30, 40, 50]
+
+
+def test_wall_clock_counts_on_from_a_column_that_restarted(tmp_path, monkeypatch):
+  clock = Clock()
+  monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=clock.time))
+  run = runs.RunDir.create(tmp_path / "run", {})
+  (run.path / "metrics.csv").write_text("env_steps,time/wall_s\n1,5\n2,10\n3,2\n")
+
+  def chunk_fn(state, key):
+    clock.now += 10
+    return state + 1, key, {"loss": jnp.asarray(0.0)}
+
+  loop.train_loop(run, chunk_fn, jnp.asarray(3), jnp.asarray(0), start_chunk=3, num_chunks=4,
+                  env_steps_per_chunk=1)
+  assert runs.read_metrics(run.path)["time/wall_s"] == [5, 10, 2, 22]  # 10 + 2 + 10

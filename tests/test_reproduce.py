@@ -4,6 +4,7 @@ of the shared C-GAIL program), report.py builds Table 1 and Figure 1 from it, an
 existing tree is refused before anything runs. CPU, about a minute (compilation-bound)."""
 
 import csv
+import dataclasses
 import importlib.util
 import json
 import shutil
@@ -13,7 +14,7 @@ import sys
 import numpy as np
 import pytest
 
-from cgail_jax import cli, demos, report, reproduce
+from cgail_jax import cli, demos, report, reproduce, runs
 
 from conftest import ROOT
 
@@ -204,6 +205,93 @@ def test_script_refuses_to_overwrite(tmp_path):
       "--results)")
   assert (tmp_path / TASK / "reference.json").read_text() == "{}"
   assert not (tmp_path / "runs").exists()
+
+
+def test_collect_rebuilds_the_tree_from_the_run_directories(tree, tmp_path, capsys):
+  args, task_dir = tree
+  again = reproduce.reproduce(dataclasses.replace(args, collect=True,
+                                                  results=tmp_path / "results"),
+                              command="pytest --collect")
+  assert sorted(p.name for p in again.iterdir()) == sorted(p.name for p in task_dir.iterdir())
+  run, first = read_json(again / "run.json"), read_json(task_dir / "run.json")
+  assert run["collected"] is True and first["collected"] is False and run["complete"] is True
+  assert list(run["programs"]) == list(first["programs"])
+  for name in METHOD_DIRS:  # the same numbers; wall_s is now the runs' training time
+    a, b = (read_json(t / name / "eval.json") for t in (task_dir, again))
+    assert b["wall_s"] == run["programs"][b["program"]]["train_wall_s"]
+    assert {k: v for k, v in a.items() if k != "wall_s"} == {
+        k: v for k, v in b.items() if k != "wall_s"}
+    assert (again / name / "curves.csv").read_text() == (task_dir / name / "curves.csv").read_text()
+  for name, p in run["programs"].items():
+    config = read_json(args.runs_dir / name / "config.json")
+    assert p["config"] == config["args"] == first["programs"][name]["config"]
+    assert p["run_commits"] == {"first_session": config["commit"],
+                                "last_session": read_json(args.runs_dir / name / "eval.json")[
+                                    "commit"]}
+    wall = runs.read_metrics(args.runs_dir / name)["time/wall_s"]
+    assert p["train_wall_s"] == wall[-1] and p["run_wall_s"] == round(wall[-1], 1)
+  assert run["device_s"] == run["wall_s"] == pytest.approx(
+      sum(p["train_wall_s"] for p in run["programs"].values()), abs=0.5)
+  assert run["commit"] == first["commit"] and run["collected_by"]["commit"]
+  assert "C-GAIL k=10" in capsys.readouterr().out  # the summary
+
+
+def _copy_run(tree_runs, root, program, as_name=None, only=None):
+  """``tree_runs/program`` copied to ``root/(as_name or program)`` (just the files ``only``)."""
+  target = root / (as_name or program)
+  if only is None:
+    shutil.copytree(tree_runs / program, target)
+  else:
+    target.mkdir(parents=True)
+    for name in only:
+      shutil.copy(tree_runs / program / name, target / name)
+  return target
+
+
+def _stale(run_dir):
+  ev = read_json(run_dir / "eval.json")
+  (run_dir / "eval.json").write_text(json.dumps(dict(ev, chunks_done=CHUNKS - 1)))
+
+
+@pytest.mark.parametrize("setup, overrides, message", [
+    (lambda src, dst: _copy_run(src, dst, "bc"), dict(methods=("bc", "airl")),
+     "runs/airl: not found; --collect needs the airl program's run (run it first, or drop airl "
+     "from --methods)"),
+    (lambda src, dst: (_copy_run(src, dst, "bc") / "eval.json").unlink(), dict(methods=("bc",)),
+     "runs/bc/eval.json: not found"),
+    (lambda src, dst: _copy_run(src, dst, "bc", as_name="airl"), dict(methods=("airl",)),
+     "runs/airl/config.json: not the airl program's run: algo 'bc', not 'airl'"),
+    (lambda src, dst: _copy_run(src, dst, "cgail", only=("config.json", "eval.json")),
+     dict(methods=("cgail",)), "k '0,0.1,1,10', not '0.1,1,10'"),
+    (lambda src, dst: _copy_run(src, dst, "bc"), dict(methods=("bc",), seeds=SEEDS + 1),
+     f"seeds {SEEDS}, not {SEEDS + 1}"),
+    (lambda src, dst: _stale(_copy_run(src, dst, "bc")), dict(methods=("bc",)),
+     f"runs/bc: eval.json is older than the last checkpoint (chunk {CHUNKS}): the run was "
+     "stopped mid-chunk; finish it with experiments/run.py --resume "),
+    (lambda src, dst: _copy_run(src, dst, "bc") and (dst.parent / "results" / TASK).mkdir(
+        parents=True), dict(methods=("bc",)), "results exist (pass --force"),
+])
+def test_collect_refuses_what_is_not_the_programs_finished_run(tree, capsys, tmp_path, setup,
+                                                               overrides, message):
+  args, _ = tree
+  setup(args.runs_dir, tmp_path / "runs")
+  before = sorted(tmp_path.rglob("*"))
+  code = cli.guarded(lambda: reproduce.reproduce(tiny(tmp_path, collect=True, **overrides)))
+  err = capsys.readouterr().err.strip().splitlines()
+  assert code == cli.EXIT_USAGE and len(err) == 1
+  assert err[0].startswith(f"error: {tmp_path}/") and message in err[0], err[0]
+  assert sorted(tmp_path.rglob("*")) == before  # nothing was written
+
+
+def test_cumulative_wall_adds_each_finished_session(tmp_path):
+  assert runs.cumulative_wall([1, 2, 3, 0.5, 1.5]) == [1, 2, 3, 3.5, 4.5]
+  assert runs.cumulative_wall([4, 1, 2, 1]) == [4, 5, 6, 7] and runs.cumulative_wall([]) == []
+  # a run resumed before the loop counted on: curves.csv's wall_s is cumulative all the same
+  with open(tmp_path / "metrics.csv", "w", newline="") as f:
+    csv.writer(f).writerows([("env_steps", "time/wall_s", "eval/return[k=0,seed=0]"),
+                             (10, 5, 1), (20, 9, 2), (30, 3, 3)])
+  rows = reproduce.method_curves(reproduce.Method("bc", "bc", 0.0, "BC"), tmp_path, [0])
+  assert rows == [(0, 10, 5.0, 1.0), (0, 20, 9.0, 2.0), (0, 30, 12.0, 3.0)]
 
 
 def bc_dagger_script():
