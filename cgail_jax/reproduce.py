@@ -303,12 +303,14 @@ def method_eval(m: Method, program: Program, run_eval: dict,
 def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
   """(seed, env_steps, wall_s, return) rows from the run's metrics.csv; for BC env_steps
   counts gradient steps, the x axis of its metrics. wall_s is summed over the run's sessions
-  (``runs.cumulative_wall``)."""
+  (``runs.cumulative_wall``). A step logged twice (a session killed between a chunk's row
+  and its checkpoint, the chunk run again on resume) keeps its last row."""
   with open(run_dir / "metrics.csv", newline="") as f:
     table = list(csv.DictReader(f))
   walls = runs.cumulative_wall([float(row["time/wall_s"]) for row in table])
-  return [(s, int(float(row["env_steps"])), wall, float(row[f"eval/return[{_label(m.k, s)}]"]))
-          for s in seeds for row, wall in zip(table, walls)]
+  last = {int(float(row["env_steps"])): (row, wall) for row, wall in zip(table, walls)}
+  return [(s, step, wall, float(row[f"eval/return[{_label(m.k, s)}]"]))
+          for s in seeds for step, (row, wall) in last.items()]
 
 
 def write_method(task_dir: Path, m: Method, program: Program, run_eval: dict,

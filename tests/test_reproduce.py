@@ -292,6 +292,12 @@ def test_cumulative_wall_adds_each_finished_session(tmp_path):
                              (10, 5, 1), (20, 9, 2), (30, 3, 3)])
   rows = reproduce.method_curves(reproduce.Method("bc", "bc", 0.0, "BC"), tmp_path, [0])
   assert rows == [(0, 10, 5.0, 1.0), (0, 20, 9.0, 2.0), (0, 30, 12.0, 3.0)]
+  # killed after step 20's row, before its checkpoint: step 20 ran again on resume
+  with open(tmp_path / "metrics.csv", "w", newline="") as f:
+    csv.writer(f).writerows([("env_steps", "time/wall_s", "eval/return[k=0,seed=0]"),
+                             (10, 5, 1), (20, 9, 2), (20, 11, 4), (30, 15, 3)])
+  rows = reproduce.method_curves(reproduce.Method("bc", "bc", 0.0, "BC"), tmp_path, [0])
+  assert rows == [(0, 10, 5.0, 1.0), (0, 20, 11.0, 4.0), (0, 30, 15.0, 3.0)]
 
 
 def bc_dagger_script():
