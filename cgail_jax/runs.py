@@ -111,10 +111,10 @@ class MetricsLogger:
   def __init__(self, run: RunDir):
     self._csv_path = run.path / "metrics.csv"
     self._fields: list[str] | None = None
-    if self._csv_path.is_file():
-      with open(self._csv_path) as f:
-        header = f.readline().strip()
-      self._fields = header.split(",") if header else None
+    if self._csv_path.is_file():  # a resumed run: append under its header
+      with open(self._csv_path, newline="") as f:
+        header = next(csv.reader(f), [])  # quoted names: "eval/return[k=0,seed=0]"
+      self._fields = header or None
     try:
       from tensorboardX import SummaryWriter
       self._tb = SummaryWriter(str(run.path / "tb"))

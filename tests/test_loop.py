@@ -76,3 +76,20 @@ def test_wall_clock_counts_on_from_a_column_that_restarted(tmp_path, monkeypatch
   loop.train_loop(run, chunk_fn, jnp.asarray(3), jnp.asarray(0), start_chunk=3, num_chunks=4,
                   env_steps_per_chunk=1)
   assert runs.read_metrics(run.path)["time/wall_s"] == [5, 10, 2, 22]  # 10 + 2 + 10
+
+
+def test_a_resumed_log_appends_under_its_header_quoted_names_and_all(tmp_path):
+  # per-run names hold commas ("eval/return[k=0,seed=1]"), so the CSV quotes them; a header
+  # split on every comma had put a resumed run's rows out of line with it
+  run = runs.RunDir.create(tmp_path / "run", {})
+  first = {"loss": 1.0, "eval/return[k=0,seed=0]": 2.0, "eval/return[k=0,seed=1]": 3.0,
+           "time/wall_s": 4.0}
+  logger = runs.MetricsLogger(run)
+  logger.log(10, first)
+  logger.close()
+  logger = runs.MetricsLogger(runs.RunDir(run.path))  # a new session, as on resume
+  logger.log(20, {k: v + 10 for k, v in first.items()})
+  logger.close()
+  assert runs.read_metrics(run.path) == {
+      "env_steps": [10.0, 20.0], "loss": [1.0, 11.0], "eval/return[k=0,seed=0]": [2.0, 12.0],
+      "eval/return[k=0,seed=1]": [3.0, 13.0], "time/wall_s": [4.0, 14.0]}
