@@ -214,7 +214,7 @@ def cumulative_wall(values: Sequence[float]) -> list[float]:
   for v in values:
     if prev is not None and v < prev:
       offset += prev
-    out.append(offset + v)
+    out.append(round(offset + v, 6))  # no float noise in the CSVs (4298.610000000001)
     prev = v
   return out
 
