@@ -196,7 +196,10 @@ def read_metrics(path) -> dict[str, list[float]]:
     return {}
   columns: dict[str, list[float]] = {}
   with open(csv_path, newline="") as f:
-    for row in csv.DictReader(f):
+    for n, row in enumerate(csv.DictReader(f), start=2):
+      if None in row:  # DictReader's key for the cells past the header's
+        raise RunError(f"{csv_path}:{n}: more cells than the header has (a row a resumed "
+                       "run wrote before commit 5cf0b1f, out of line with it)")
       for k, v in row.items():
         if v not in ("", None):
           columns.setdefault(k, []).append(float(v))

@@ -93,3 +93,9 @@ def test_a_resumed_log_appends_under_its_header_quoted_names_and_all(tmp_path):
   assert runs.read_metrics(run.path) == {
       "env_steps": [10.0, 20.0], "loss": [1.0, 11.0], "eval/return[k=0,seed=0]": [2.0, 12.0],
       "eval/return[k=0,seed=1]": [3.0, 13.0], "time/wall_s": [4.0, 14.0]}
+
+
+def test_a_row_out_of_line_with_its_header_is_named_not_read(tmp_path):
+  (tmp_path / "metrics.csv").write_text('env_steps,"eval/return[k=0,seed=0]"\n10,1\n20,,2\n')
+  with pytest.raises(runs.RunError, match=r"metrics.csv:3: more cells than the header"):
+    runs.read_metrics(tmp_path)
