@@ -254,7 +254,8 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
     if not path.exists():
       raise FileNotFoundError(f"{path}: not found; --collect needs the {p.name} program's run "
                               f"(run it first, or drop {drop} from --methods)")
-  ran = checkpoint.read_json(out / runs.CONFIG).get("args", {})
+  run = runs.RunDir(out)
+  ran = run.config.get("args", {})
   want = runner.config_record(p.config)
   wrong = [f"{k} {ran.get(k)!r}, not {want[k]!r}" for k in COLLECT_KEYS if ran.get(k) != want[k]]
   if wrong:
@@ -388,7 +389,7 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
              for p in done for m in p.methods}
   sessions = {}  # the run's first session (config.json) and last (eval.json)
   for p in done:
-    first, last = checkpoint.read_json(p.config.out / runs.CONFIG), run_evals[p.name]
+    first, last = runs.RunDir(p.config.out).config, run_evals[p.name]
     sessions[p.name] = {
         "run_commits": {"first_session": first.get("commit"),
                         "last_session": last.get("commit")},
