@@ -1,7 +1,10 @@
-"""Shared test settings: CPU, quiet logs, the repository importable."""
+"""Shared test settings: CPU, quiet logs, compilation cached, the repository importable."""
 
+import atexit
 import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
@@ -10,6 +13,15 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 # backend's cheap pipeline (set before jax is imported anywhere).
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 "
                       "--xla_llvm_disable_expensive_passes=true")
+# Tests that compare two runs of one configuration (resumed vs uninterrupted, a repeated
+# command) compile the same program again. XLA's persistent cache, in a directory of this
+# process's own (each xdist worker has one; removed at exit), serves the repeat. Source
+# locations are kept out of the programs, or each call site would be a program of its own.
+_XLA_CACHE = tempfile.mkdtemp(prefix="cgail-jax-test-xla-")
+atexit.register(shutil.rmtree, _XLA_CACHE, ignore_errors=True)
+os.environ["JAX_COMPILATION_CACHE_DIR"] = _XLA_CACHE
+os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
+os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
