@@ -121,7 +121,7 @@ def compare(args: Args, command: str | None = None) -> Path:
   table = summary_table(args.env, rows)
   steps = run_eval["steps_per_run"]
   device, date = cli.device_description(), datetime.date.today().isoformat()
-  commit = cli.git_commit()
+  commit = run_eval["commit"]  # the code that trained (the checkout may have moved on)
   header = (f"# Generator controller on {args.env}: D-only vs fully controlled GAIL\n\n"
             f"Date: {date}. Device: {device}. Commit: {commit}.\n"
             f"Command: `{command or 'cgail_jax.generator_report.compare'}`\n"

@@ -212,6 +212,9 @@ def place_sweep(alg: Algorithm, hparams: list, seeds: list[int], expert_data,
 
 def run(cfg: RunConfig) -> Path:
   """Validates everything, then trains; returns the run directory."""
+  # The code this process runs is the checkout's now, not at the end of a run of hours
+  # (commits may land meanwhile): config.json and eval.json both record this one.
+  commit = cli.git_commit()
   resume = cfg.resume
   if resume is not None:
     run_dir = runs.RunDir.open(resume)
@@ -241,7 +244,7 @@ def run(cfg: RunConfig) -> Path:
     run_dir = runs.RunDir.create(out, {
         "args": config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
-        "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": cli.git_commit(),
+        "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": commit,
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
         "normalize_reward": cfg.train_normalize_reward(),
         "device": cli.device_description()}, force=cfg.force)
@@ -302,7 +305,7 @@ def run(cfg: RunConfig) -> Path:
       "task": cfg.env, "algo": cfg.algo, "chunks_done": done, "chunks": cfg.chunks,
       "steps_per_run": done * steps_per_chunk, "eval_episodes": cfg.eval_episodes,
       "wall_s_this_session": time.time() - started, "device": cli.device_description(),
-      "commit": cli.git_commit(), "runs": results})
+      "commit": commit, "runs": results})
   for r, label in zip(results, labels):
     print(f"{cfg.env} {cfg.algo} {label.replace(',', ' ')}: return "
           f"{r['return_mean']:.1f} +- {r['return_std']:.1f}, normalised "

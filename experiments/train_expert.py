@@ -103,6 +103,7 @@ def _settings_dict(task: str, solver: str):
 
 
 def main(args: Args) -> None:
+  commit = cli.git_commit()  # the code this process runs; the checkout may move on meanwhile
   if args.resume is not None:
     run = runs.RunDir.open(args.resume)
     saved = run.config
@@ -130,7 +131,7 @@ def main(args: Args) -> None:
                        for k, v in dataclasses.asdict(args).items()},
               "ppo_config": dataclasses.asdict(config),
               "ppo_hparams": dataclasses.asdict(hparams),
-              "iterations_per_chunk": iters, "commit": cli.git_commit(),
+              "iterations_per_chunk": iters, "commit": commit,
               "device": cli.device_description()}
     run = runs.RunDir.create(out, record, force=args.force)
   note = runs.accelerator_note()
@@ -198,7 +199,7 @@ def main(args: Args) -> None:
           "eval_return_mean": float(returns.mean()), "eval_return_std": float(returns.std()),
           "eval_episodes": args.eval_episodes,
           "plateau": runs.plateaued(history.get("eval/return_mean", []), 0.05),
-          "commit": cli.git_commit(), "device": cli.device_description(),
+          "commit": commit, "device": cli.device_description(),
           "command": " ".join(sys.argv)}
   if diverged is not None:
     info["diverged"] = str(diverged)

@@ -1,5 +1,6 @@
-"""run.py's whole path on the CPU probe task: resume equals an uninterrupted run, and a
-BC warm start (--init-from-bc) starts GAIL at the expert's level."""
+"""run.py's whole path on the CPU probe task: resume equals an uninterrupted run, a BC warm
+start (--init-from-bc) starts GAIL at the expert's level, and the commit recorded is the
+one the run started with."""
 
 import json
 from pathlib import Path
@@ -8,7 +9,7 @@ import numpy as np
 import orbax.checkpoint as ocp
 import pytest
 
-from cgail_jax import runner, runs
+from cgail_jax import cli, runner, runs
 from cgail_jax.config import RunConfig
 
 SMALL = dict(env="pointmass", algo="cgail", k="0,1", num_envs=16, eval_episodes=4)
@@ -42,6 +43,18 @@ def test_bc_warm_start_starts_near_the_expert(tmp_path):
   score = lambda p: json.loads((p / "eval.json").read_text())["runs"][0]["normalized_score"]
   # one GAIL iteration from a fresh policy scores about 0 (-0.14 when measured); from BC:
   assert score(warm) > 0.9, score(warm)
+
+
+def test_run_records_the_commit_it_started_with(tmp_path, monkeypatch):
+  # A run of hours outlives commits to its checkout: eval.json, written at the end, must
+  # name the code that trained, as config.json does, not the checkout's HEAD by then.
+  heads = iter(["started-here", "moved-on"])
+  monkeypatch.setattr(cli, "git_commit", lambda: next(heads, "moved-on-again"))
+  path = runner.run(RunConfig(env="pointmass", algo="bc", total_steps=100, chunks=1,
+                              eval_episodes=2, out=tmp_path / "bc"))
+  config = json.loads((path / "config.json").read_text())
+  evaluation = json.loads((path / "eval.json").read_text())
+  assert config["commit"] == evaluation["commit"] == "started-here"
 
 
 def test_chunk_return_is_weighted_by_episodes():
