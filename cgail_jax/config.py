@@ -136,6 +136,8 @@ class RunConfig:
         raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
     if self.total_steps is not None and self.total_steps < 1:
       raise ValueError("--total-steps must be >= 1")
+    if self.seed < 0:  # PRNGKey(-1) wraps to PRNGKey(2**32 - 1): two labels, one run
+      raise ValueError("--seed must be >= 0")
     if self.bc_learning_rate is not None and not self.bc_learning_rate > 0:
       raise ValueError("--bc-learning-rate must be > 0")
     if self.bc_entropy_weight < 0 or self.bc_l2_weight < 0:

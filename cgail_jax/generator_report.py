@@ -42,6 +42,8 @@ class Args:
   """Generator controller gains, comma separated; must hold 0 (the D-only arm) and one
   other value at least."""
   seeds: int = 5
+  seed: int = 0
+  """The first seed: runs use seeds seed .. seed + seeds - 1 (to add seeds to a report)."""
   total_steps: int | None = None
   """Env steps per run (None: the runner's, 1e7)."""
   num_envs: int | None = None
@@ -107,7 +109,7 @@ def compare(args: Args, command: str | None = None) -> Path:
     if path.exists() and not args.force:
       raise FileExistsError(f"{path}: results exist (pass --force to replace them)")
   cfg = RunConfig(env=args.env, algo="cgail", k=f"{args.k:g}",
-                  alpha=",".join(f"{a:g}" for a in values), seeds=args.seeds,
+                  alpha=",".join(f"{a:g}" for a in values), seeds=args.seeds, seed=args.seed,
                   total_steps=args.total_steps, num_envs=args.num_envs, chunks=args.chunks,
                   eval_episodes=args.eval_episodes, density_steps=args.density_steps,
                   out=args.runs_dir / args.env, force=args.force,
@@ -125,7 +127,8 @@ def compare(args: Args, command: str | None = None) -> Path:
   header = (f"# Generator controller on {args.env}: D-only vs fully controlled GAIL\n\n"
             f"Date: {date}. Device: {device}. Commit: {commit}.\n"
             f"Command: `{command or 'cgail_jax.generator_report.compare'}`\n"
-            f"k = {args.k:g} for every run; {steps:,} env steps per run; {args.seeds} seeds; "
+            f"k = {args.k:g} for every run; {steps:,} env steps per run; {args.seeds} seeds "
+            f"({args.seed}-{args.seed + args.seeds - 1}); "
             f"one vmapped program, {wall:.0f} s wall (compilation and evaluations "
             f"included).\n\nMean ± std over seeds. Oscillation: std of the normalised "
             f"score over the evaluations in the last 20% of training.\n\n")

@@ -20,7 +20,7 @@ def tiny(tmp, **overrides):
 @pytest.fixture(scope="module")
 def written(tmp_path_factory):
   tmp = tmp_path_factory.mktemp("gc")
-  args = tiny(tmp)
+  args = tiny(tmp, seed=3)  # seeds 3 and 4: --seed offsets them, to add seeds to a report
   md = gr.compare(args, "test")
   return args, md, json.loads((args.results / "pointmass.json").read_text())
 
@@ -28,7 +28,7 @@ def written(tmp_path_factory):
 def test_both_arms_every_seed_from_one_run(written):
   args, md, data = written
   assert sorted((r["alpha"], r["seed"]) for r in data["runs"]) == [
-      (-0.1, 0), (-0.1, 1), (0.0, 0), (0.0, 1)]
+      (-0.1, 3), (-0.1, 4), (0.0, 3), (0.0, 4)]
   assert all(r["k"] == 1.0 for r in data["runs"])
   run_eval = json.loads((args.runs_dir / "pointmass" / "eval.json").read_text())
   finals = {(r["alpha"], r["seed"]): r["normalized_score"] for r in run_eval["runs"]}

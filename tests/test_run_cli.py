@@ -31,6 +31,7 @@ def snapshot(path: Path):
     (dict(k="1,x"), "expected numbers separated by commas"),
     (dict(algo="gail", k="1"), "--algo gail is k = 0"),
     (dict(seeds=0), "--seeds must be >= 1"),
+    (dict(seed=-1), "--seed must be >= 0"),
     (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
     (dict(algo="dagger", normalize_reward=True), "--normalize-reward: dagger learns no reward"),
     (dict(algo="bc", bc_l2_weight=-1.0), "--bc-l2-weight must be >= 0"),
