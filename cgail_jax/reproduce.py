@@ -262,7 +262,11 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
     raise ValueError(f"{out}/{runs.CONFIG}: not the {p.name} program's run: {'; '.join(wrong)} "
                      "(pass the --methods and --seeds it ran with, or another --runs-dir)")
   evaluated = checkpoint.read_json(out / "eval.json")
-  chunk, _ = runs.RunDir.open(out).latest_checkpoint()
+  latest = run.latest_checkpoint()
+  if latest is None:
+    raise ValueError(f"{out}: no checkpoint: the run stopped before its first chunk ended; "
+                     f"run the {p.name} program again (without --collect)")
+  chunk, _ = latest
   done = evaluated.get("chunks_done")
   if not isinstance(done, int) or done < chunk:
     raise ValueError(f"{out}: eval.json is older than the last checkpoint (chunk {chunk}): the "

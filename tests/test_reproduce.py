@@ -263,6 +263,8 @@ def _stale(run_dir):
      "runs/airl/config.json: not the airl program's run: algo 'bc', not 'airl'"),
     (lambda src, dst: _copy_run(src, dst, "cgail", only=("config.json", "eval.json")),
      dict(methods=("cgail",)), "k '0,0.1,1,10', not '0.1,1,10'"),
+    (lambda src, dst: _copy_run(src, dst, "bc", only=("config.json", "eval.json")),
+     dict(methods=("bc",)), "runs/bc: no checkpoint: the run stopped before its first chunk"),
     (lambda src, dst: _copy_run(src, dst, "bc"), dict(methods=("bc",), seeds=SEEDS + 1),
      f"seeds {SEEDS}, not {SEEDS + 1}"),
     (lambda src, dst: _stale(_copy_run(src, dst, "bc")), dict(methods=("bc",)),
