@@ -14,12 +14,15 @@ os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 "
                       "--xla_llvm_disable_expensive_passes=true")
 # Tests that compare two runs of one configuration (resumed vs uninterrupted, a repeated
-# command) compile the same program again. XLA's persistent cache, in a directory of this
-# process's own (each xdist worker has one; removed at exit), serves the repeat. Source
+# command, the same small run in two files) compile the same program again. XLA's
+# persistent cache serves the repeat: one directory for the session, made by the first
+# process that loads this file (pytest's controller, before it starts the xdist workers,
+# which inherit it through the environment) and removed by that process at exit. Source
 # locations are kept out of the programs, or each call site would be a program of its own.
-_XLA_CACHE = tempfile.mkdtemp(prefix="cgail-jax-test-xla-")
-atexit.register(shutil.rmtree, _XLA_CACHE, ignore_errors=True)
-os.environ["JAX_COMPILATION_CACHE_DIR"] = _XLA_CACHE
+if "CGAIL_TEST_XLA_CACHE" not in os.environ:
+  os.environ["CGAIL_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="cgail-jax-test-xla-")
+  atexit.register(shutil.rmtree, os.environ["CGAIL_TEST_XLA_CACHE"], ignore_errors=True)
+os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["CGAIL_TEST_XLA_CACHE"]
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
 os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
