@@ -84,6 +84,29 @@ RECIPES: dict[str, ExpertRecipe] = {
 }
 
 
+# brax's PPO choices where ours has others (each a PPOConfig field; the task's sizes and
+# scalars are kept): tanh-squashed actions, advantages for every minibatch by brax's
+# lookahead estimator, time-limit steps masked from the value loss, Adam eps 1e-8 and a
+# LeCun-uniform policy output layer, on the softplus std head. On MJX Ant at 4096 envs on
+# one H100 it evaluated 779 / 857 / 1369 / 2248 / 2684 at 4.3M ... 21.3M steps against
+# brax's PPO's 447 / 584 / 1117 / 2048 / 2761 in the same run, at 1.93x its steps/s
+# (benchmarks/results/ppo_throughput_ant-2026-12-15-NVIDIA_H100_80GB_HBM3.md; one seed each).
+# `train_expert.py --ppo brax`; the recipes above stay as the shipped experts were trained.
+BRAX_PPO = dict(policy_std="softplus", action_squash="tanh", advantages_per_epoch=False,
+                advantages_per_minibatch=True, advantage_estimator="lookahead",
+                truncation="mask", adam_eps=1e-8, policy_out_scale=1.0)
+PPO_PRESETS = ("recipe", "brax")
+
+
+def ppo_config(task: str, preset: str = "recipe") -> PPOConfig:
+  """The task's recipe PPOConfig; with preset "brax", BRAX_PPO's fields over it. Raises
+  ValueError for another preset."""
+  if preset not in PPO_PRESETS:
+    raise ValueError(f"--ppo must be one of {', '.join(PPO_PRESETS)}, got {preset!r}")
+  config = RECIPES[task].config
+  return dataclasses.replace(config, **BRAX_PPO) if preset == "brax" else config
+
+
 @dataclasses.dataclass(frozen=True)
 class Expert:
   """A trained policy that can be queried on device."""

@@ -41,6 +41,11 @@ class Args:
   entropy_cost: float | None = None
   discount: float | None = None
   reward_scale: float | None = None
+  ppo: str = "recipe"
+  """PPO variant: recipe (the task's, in cgail_jax/experts.py, as the shipped experts were
+  trained) or brax (brax's PPO choices: tanh actions, per-minibatch lookahead advantages,
+  masked truncation, Adam eps 1e-8, LeCun output init; level with brax's PPO on Ant at 4096
+  envs, benchmarks/results/ppo_throughput_ant-2026-12-15-*). The flags below apply after it."""
   policy_std: str | None = None
   """Policy std parametrisation: vector (state-independent) or softplus (a head of the
   policy MLP, as brax's PPO); default: the recipe's."""
@@ -73,7 +78,7 @@ class Args:
 def build(args: Args):
   envs.task_spec(args.env)
   recipe = experts.RECIPES[args.env]
-  config = recipe.config
+  config = experts.ppo_config(args.env, args.ppo)
   if args.num_envs is not None:
     config = dataclasses.replace(config, num_envs=args.num_envs)
   if args.policy_std is not None:

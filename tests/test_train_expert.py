@@ -60,3 +60,26 @@ def test_advantages_flag_sets_the_recipe_switches_and_refuses_a_bad_value(tmp_pa
   assert ("--advantages must be one of iteration, epoch, minibatch, got 'sometimes'"
           in capsys.readouterr().err)
   assert not out.exists()
+
+
+def test_ppo_brax_is_the_benchmarked_variant_and_a_bad_preset_is_refused(tmp_path, capsys):
+  script = load_script()
+  bench_spec = importlib.util.spec_from_file_location(
+      "ppo_throughput_for_train_expert", ROOT / "benchmarks" / "ppo_throughput.py")
+  bench = importlib.util.module_from_spec(bench_spec)
+  sys.modules[bench_spec.name] = bench
+  bench_spec.loader.exec_module(bench)
+  recipe = script.build(script.Args(env="ant"))[0]
+  brax = script.build(script.Args(env="ant", ppo="brax"))[0]
+  # exactly the configuration the 2026-12-15 GPU benchmark compared with brax's PPO
+  assert brax == bench.variant_config(
+      recipe, "softplus+tanh+mb-gae+trunc-mask+adam-eps8+lookahead+init1")
+  assert brax != recipe and brax.num_envs == recipe.num_envs  # sizes stay the task's
+  # a flag after the preset still wins
+  assert script.build(script.Args(env="ant", ppo="brax", action_squash="clip"))[0] \
+      .action_squash == "clip"
+  out = tmp_path / "run"
+  args = script.Args(env="pointmass", ppo="bruxelles", out=out)
+  assert cli.guarded(lambda: script.main(args)) == 2
+  assert "--ppo must be one of recipe, brax, got 'bruxelles'" in capsys.readouterr().err
+  assert not out.exists()
