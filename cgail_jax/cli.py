@@ -56,6 +56,11 @@ def git_commit() -> str:
 
 
 def device_description() -> str:
+  """E.g. "1x NVIDIA H100 80GB HBM3 (gpu)"; a default matmul precision set by the user
+  (JAX_DEFAULT_MATMUL_PRECISION, which changes results on GPUs that use TF32) is appended,
+  so every record of a run says it: "1x ... (gpu), matmul precision highest"."""
   import jax
   d = jax.devices()[0]
-  return f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)} ({d.platform})"
+  text = f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)} ({d.platform})"
+  precision = getattr(jax.config, "jax_default_matmul_precision", None)
+  return text + (f", matmul precision {precision}" if precision is not None else "")

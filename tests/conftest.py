@@ -29,6 +29,20 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 
+# Test files by their time on a 2-core CPU (`pytest --durations`, 2026-12-15), slowest
+# first: with two workers and one file per worker at a time, a slow file sent last keeps
+# one core busy after the other has finished. Files not named run after these.
+SLOWEST_FIRST = ("test_envs.py", "test_ppo_learning.py", "test_reproduce.py",
+                 "test_sharding.py", "test_generator_control.py", "test_adversarial.py",
+                 "test_runner_pointmass.py", "test_generator_report.py", "test_dynamics.py",
+                 "test_baselines.py")
+
+
+def pytest_collection_modifyitems(items):
+  rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
+  items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file
+
+
 def linear_bc_coefficients(state):
   """(W, b) of a BC policy with a linear mean (``policy_hidden=()``) in raw observations.
 

@@ -106,3 +106,16 @@ def test_cpu_note_names_the_one_core_workaround_only_where_it_applies(monkeypatc
   assert note.startswith("no GPU/TPU visible") and "taskset -c 0" in note
   monkeypatch.setattr(runs.os, "sched_getaffinity", lambda pid: {0})
   assert "taskset" not in runs.accelerator_note()
+
+
+def test_device_description_says_a_matmul_precision_the_user_set():
+  import jax
+  before = jax.config.jax_default_matmul_precision
+  try:
+    jax.config.update("jax_default_matmul_precision", None)
+    plain = cli.device_description()
+    assert "precision" not in plain and plain.endswith("(cpu)")
+    jax.config.update("jax_default_matmul_precision", "highest")
+    assert cli.device_description() == plain + ", matmul precision highest"
+  finally:
+    jax.config.update("jax_default_matmul_precision", before)
