@@ -11,8 +11,8 @@ from cgail_jax import cli, runs
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def load_script():
-  spec = importlib.util.spec_from_file_location("train_expert", ROOT / "experiments" / "train_expert.py")
+def load_script(path="experiments/train_expert.py", name="train_expert"):
+  spec = importlib.util.spec_from_file_location(name, ROOT / path)
   module = importlib.util.module_from_spec(spec)
   sys.modules[spec.name] = module  # dataclasses look their module up while building Args
   spec.loader.exec_module(module)
@@ -64,11 +64,7 @@ def test_advantages_flag_sets_the_recipe_switches_and_refuses_a_bad_value(tmp_pa
 
 def test_ppo_brax_is_the_benchmarked_variant_and_a_bad_preset_is_refused(tmp_path, capsys):
   script = load_script()
-  bench_spec = importlib.util.spec_from_file_location(
-      "ppo_throughput_for_train_expert", ROOT / "benchmarks" / "ppo_throughput.py")
-  bench = importlib.util.module_from_spec(bench_spec)
-  sys.modules[bench_spec.name] = bench
-  bench_spec.loader.exec_module(bench)
+  bench = load_script("benchmarks/ppo_throughput.py", "ppo_throughput_for_train_expert")
   recipe = script.build(script.Args(env="ant"))[0]
   brax = script.build(script.Args(env="ant", ppo="brax"))[0]
   # exactly the configuration the 2026-12-15 GPU benchmark compared with brax's PPO
