@@ -50,6 +50,9 @@ Written (the layout ``cgail_jax/report.py`` reads)::
     <results>/<task>/reference.json  random and expert return mean/std (demo sidecar)
     <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
                                                        airl bc dagger
+    <results>/<task>/<program>-metrics.csv   the program's run's metrics.csv: every training
+                                   scalar per chunk, the discriminator's also per run
+                                   (runner.PER_RUN_METRICS)
 
 The run directories go to ``<runs-dir>/<program>`` (default ``runs/reproduce/<task>``),
 never inside ``<results>/<task>``, where every folder is read as a method. ``--collect``
@@ -391,6 +394,8 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
                 run_evals[p.name]["wall_s_this_session"] for p in done}
   written = {m.name: write_method(staging, m, p, run_evals[p.name], train_wall[p.name])
              for p in done for m in p.methods}
+  for p in done:  # every training scalar, per run where the runner keeps it so
+    shutil.copyfile(p.config.out / "metrics.csv", staging / metrics_name(p.name))
   sessions = {}  # the run's first session (config.json) and last (eval.json)
   for p in done:
     first, last = runs.RunDir(p.config.out).config, run_evals[p.name]
@@ -427,6 +432,11 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
   task_dir.parent.mkdir(parents=True, exist_ok=True)
   shutil.move(str(staging), str(task_dir))
   return task_dir, written, run
+
+
+def metrics_name(program: str) -> str:
+  """The file of a task's tree that holds a program's run's metrics.csv, e.g. cgail-metrics.csv."""
+  return f"{program}-metrics.csv"
 
 
 def as_command(args: Args) -> str:
@@ -536,6 +546,9 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
       shutil.rmtree(staging / method, ignore_errors=True)
     for method in theirs["programs"][name]["methods"]:
       shutil.copytree(source / method, staging / method)
+    (staging / metrics_name(name)).unlink(missing_ok=True)
+    if (source / metrics_name(name)).is_file():  # trees written before it lack it
+      shutil.copyfile(source / metrics_name(name), staging / metrics_name(name))
     merged["programs"][name] = {**provenance(theirs), **theirs["programs"][name]}
   for s in sources:
     s["programs"] = [p for p in s["programs"] if p not in programs]

@@ -38,6 +38,10 @@ IMITATION_STEPS = {"pointmass": 400_000}
 DEFAULT_IMITATION_STEPS = 10_000_000
 SMOKE_PPO = dict(num_envs=8, unroll_length=5, num_unrolls=2, num_minibatches=2, num_epochs=1)
 DENSITY_STEPS, SMOKE_DENSITY_STEPS = 10_000, 100  # BC steps fitting u2's expert density
+# Training scalars that metrics.csv (and TensorBoard) also keep per run, "name[k=..,seed=..]",
+# beside their mean over the runs: what each run's discriminator and policy did between two
+# evaluations, so one seed's rise and fall can be read against its D.
+PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/entropy")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -294,7 +298,8 @@ def run(cfg: RunConfig) -> Path:
   state, keys, done = loop.train_loop(
       run_dir, chunk_fn, state, keys, start_chunk=start, num_chunks=cfg.chunks,
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
-      desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score")
+      desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
+      summarize=lambda m: runs.host_scalars_per_run(m, labels, PER_RUN_METRICS))
   if not hasattr(evaluate, "last"):
     evaluate(state, done)
   returns, norm = evaluate.last

@@ -173,6 +173,21 @@ def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[st
   return out
 
 
+def host_scalars_per_run(metrics: dict[str, Any], labels: Sequence[str],
+                         names: Sequence[str]) -> dict[str, float]:
+  """``host_scalars`` (each metric's mean over steps and runs), and for each metric in
+  ``names`` that is present one ``name[label]`` column per run: its mean over that run's
+  steps. Metrics' leading axis is the runs, in ``labels``' order; with one run there is
+  nothing to add."""
+  out = host_scalars(metrics)
+  if len(labels) > 1:
+    host = jax.device_get({k: metrics[k] for k in names if k in metrics})
+    for name, value in host.items():
+      per_run = np.asarray(value).reshape(len(labels), -1).mean(axis=1)
+      out.update({f"{name}[{label}]": float(v) for label, v in zip(labels, per_run)})
+  return out
+
+
 def accelerator_note() -> str | None:
   """A warning line when JAX sees no accelerator, else None."""
   platforms = {d.platform for d in jax.devices()}

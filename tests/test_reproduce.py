@@ -62,7 +62,22 @@ def read_curves(path):
 def test_tree_has_every_method_with_seeds_and_curves(tree):
   args, task_dir = tree
   assert {d.name for d in task_dir.iterdir() if d.is_dir()} == METHOD_DIRS
-  assert {p.name for p in task_dir.iterdir() if p.is_file()} == {"run.json", "reference.json"}
+  programs = read_json(task_dir / "run.json")["programs"]
+  assert {p.name for p in task_dir.iterdir() if p.is_file()} == {
+      "run.json", "reference.json", *(f"{name}-metrics.csv" for name in programs)}
+  for name in programs:  # each program's run's metrics.csv, as it stands
+    assert (task_dir / f"{name}-metrics.csv").read_bytes() == (
+        args.runs_dir / name / "metrics.csv").read_bytes()
+  # the discriminator's scalars per run beside their mean: one column per (k, seed)
+  header, rows = read_curves(task_dir / "cgail-metrics.csv")
+  assert len(rows) == CHUNKS
+  for k in ("0", "0.1", "1", "10"):
+    for seed in range(SEEDS):
+      assert f"disc/expert_D[k={k},seed={seed}]" in header
+  per_run = [float(rows[-1][f"disc/policy_D[k={k},seed={s}]"])
+             for k in ("0", "0.1", "1", "10") for s in range(SEEDS)]
+  assert np.mean(per_run) == pytest.approx(float(rows[-1]["disc/policy_D"]), rel=1e-4)
+  assert len(set(per_run)) > 1  # runs differ
   for name in METHOD_DIRS:
     ev = read_json(task_dir / name / "eval.json")
     assert ev["seeds"] == list(range(SEEDS))
@@ -404,9 +419,13 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   into = _task_tree(tmp_path, "a", "h100", {"cgail": ["cgail_k1", "gail"], "bc": ["bc"]})
   source = _task_tree(tmp_path, "b", "h200", {"cgail": ["cgail_k1", "gail"], "bc": ["bc"],
                                               "dagger": ["dagger"]})
+  (into / "bc-metrics.csv").write_text("h100\n")
+  (source / "dagger-metrics.csv").write_text("h200\n")
   merged = reproduce.merge_programs(into, source, ["dagger"])
-  assert sorted(p.name for p in into.iterdir()) == ["bc", "cgail_k1", "dagger", "gail",
-                                                    "reference.json", "run.json"]
+  assert sorted(p.name for p in into.iterdir()) == [
+      "bc", "bc-metrics.csv", "cgail_k1", "dagger", "dagger-metrics.csv", "gail",
+      "reference.json", "run.json"]
+  assert (into / "dagger-metrics.csv").read_text() == "h200\n"
   assert read_json(into / "dagger" / "eval.json")["from"] == "h200"
   assert read_json(into / "gail" / "eval.json")["from"] == "h100"
   run = read_json(into / "run.json")
@@ -425,6 +444,7 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   reproduce.merge_programs(into, source, ["bc"], force=True)
   run = read_json(into / "run.json")
   assert read_json(into / "bc" / "eval.json")["from"] == "h200"
+  assert not (into / "bc-metrics.csv").exists()  # the source's bc had none: not the old one
   assert [(s["device"], s["programs"]) for s in run["sources"]] == [
       ("h100", ["cgail"]), ("h200", ["dagger"]), ("h200", ["bc"])]
   assert read_json(source / "run.json")["device"] == "h200"  # the source is left as it was
