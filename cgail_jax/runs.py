@@ -179,11 +179,11 @@ def host_scalars_per_run(metrics: dict[str, Any], labels: Sequence[str],
   ``names`` that is present one ``name[label]`` column per run: its mean over that run's
   steps. Metrics' leading axis is the runs, in ``labels``' order; with one run there is
   nothing to add."""
-  out = host_scalars(metrics)
+  host = jax.device_get(metrics)  # one transfer; host_scalars' own is then a no-op
+  out = host_scalars(host)
   if len(labels) > 1:
-    host = jax.device_get({k: metrics[k] for k in names if k in metrics})
-    for name, value in host.items():
-      per_run = np.asarray(value).reshape(len(labels), -1).mean(axis=1)
+    for name in (n for n in names if n in host):
+      per_run = np.asarray(host[name]).reshape(len(labels), -1).mean(axis=1)
       out.update({f"{name}[{label}]": float(v) for label, v in zip(labels, per_run)})
   return out
 
