@@ -52,6 +52,10 @@ class RunConfig:
   """PPO learning rate (default: the task's recipe)."""
   entropy_cost: float | None = None
   """PPO entropy bonus (default: the task's recipe)."""
+  policy_min_std: float | None = None
+  """Floor of the policy's std (default: the task's recipe, 1e-3): softplus(x) + floor,
+  a lower bound on the policy's entropy that GAIL's deterministic demos otherwise pull
+  down."""
   disc_learning_rate: float = 3e-4
   disc_updates: int = 8
   """Discriminator minibatch steps per training iteration, each on a fresh expert batch."""
@@ -136,6 +140,8 @@ class RunConfig:
         raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
     if self.total_steps is not None and self.total_steps < 1:
       raise ValueError("--total-steps must be >= 1")
+    if self.policy_min_std is not None and not 0 < self.policy_min_std < 1:
+      raise ValueError(f"--policy-min-std must be in (0, 1), got {self.policy_min_std}")
     if self.seed < 0:  # PRNGKey(-1) wraps to PRNGKey(2**32 - 1): two labels, one run
       raise ValueError("--seed must be >= 0")
     if self.bc_learning_rate is not None and not self.bc_learning_rate > 0:

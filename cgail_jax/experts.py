@@ -141,7 +141,7 @@ def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: Runn
                          {"policy": policy_params, "obs_stats": obs_stats})
   meta = dict(info, task=task, policy_hidden=list(config.policy_hidden),
               activation=config.activation, policy_std=config.policy_std,
-              action_squash=config.action_squash,
+              policy_min_std=config.policy_min_std, action_squash=config.action_squash,
               observation_size=int(obs_stats.mean.shape[0]))
   checkpoint.write_json(directory / EXPERT_JSON, meta)
 
@@ -158,10 +158,15 @@ def load(task: str, directory=None) -> Expert:
   if squash not in networks.SQUASHES:
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: action_squash {squash!r} "
                                      f"is not one of {networks.SQUASHES}")
+  min_std = meta.get("policy_min_std", 1e-3)  # absent: written before the floor was an option
+  if not (isinstance(min_std, (int, float)) and 0 < min_std < 1):
+    raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: policy_min_std {min_std!r} "
+                                     "is not a number in (0, 1)")
   ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
                                   activation=meta["activation"],
                                   std_mode=meta.get("policy_std", "vector"),
-                                  action_squash=squash)
+                                  action_squash=squash,
+                                  min_std=float(min_std))
   template = {
       "policy": ac.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, spec.observation_size))),
       "obs_stats": RunningStats.create(spec.observation_size),

@@ -61,6 +61,12 @@ TANH_EPS = 1e-6
 demonstrations from a clip policy can be exactly +-1 (atanh(1 - 1e-6) = 7.25)."""
 
 
+def check_min_std(min_std: float, name: str = "min_std") -> None:
+  """Raises ValueError (naming the option ``name``) unless 0 < ``min_std`` < 1."""
+  if not 0 < min_std < 1:
+    raise ValueError(f"{name} must be in (0, 1), got {min_std}")
+
+
 def check_std_mode(std_mode: str, name: str = "std_mode") -> None:
   """Raises ValueError (naming the option ``name``) unless ``std_mode`` is in STD_MODES."""
   if std_mode not in STD_MODES:
@@ -86,6 +92,8 @@ class GaussianPolicy(nn.Module):
   init_log_std: float = -0.5
   std_mode: str = "vector"
   min_std: float = 1e-3
+  """The std's floor: softplus(x) + min_std for ``std_mode="softplus"``; the learned
+  vector is clamped at log(min_std) for ``"vector"``."""
   action_squash: str = "clip"
   out_scale: float = 0.01
   """Variance scale of the output layer's initial weights: 0.01 starts every state near the
@@ -104,6 +112,7 @@ class GaussianPolicy(nn.Module):
                out_scale=self.out_scale)(obs)
     log_std = self.param(
         "log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+    log_std = jnp.maximum(log_std, jnp.log(self.min_std))
     return mean, jnp.broadcast_to(log_std, mean.shape)
 
 
@@ -217,11 +226,13 @@ def make_actor_critic(action_size: int,
                       value_hidden: Sequence[int] = (256, 256),
                       activation: str = "swish", std_mode: str = "vector",
                       action_squash: str = "clip",
-                      policy_out_scale: float = 0.01) -> ActorCritic:
+                      policy_out_scale: float = 0.01,
+                      min_std: float = 1e-3) -> ActorCritic:
   check_squash(action_squash)
+  check_min_std(min_std)
   return ActorCritic(
       policy=GaussianPolicy(action_size, tuple(policy_hidden), activation,
                             std_mode=std_mode, action_squash=action_squash,
-                            out_scale=policy_out_scale),
+                            out_scale=policy_out_scale, min_std=min_std),
       value=ValueNetwork(tuple(value_hidden), activation),
   )

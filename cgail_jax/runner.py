@@ -62,6 +62,8 @@ def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
     ppo_cfg = dataclasses.replace(ppo_cfg, **SMOKE_PPO)
   if cfg.num_envs is not None:
     ppo_cfg = dataclasses.replace(ppo_cfg, num_envs=cfg.num_envs)
+  if cfg.policy_min_std is not None:
+    ppo_cfg = dataclasses.replace(ppo_cfg, policy_min_std=cfg.policy_min_std)
   overrides = {k: getattr(cfg, k) for k in ("learning_rate", "entropy_cost")
                if getattr(cfg, k) is not None}
   # The learned reward has its own scale: no environment reward scaling.

@@ -42,6 +42,39 @@ def test_unknown_std_mode_is_refused():
 
 
 @pytest.mark.parametrize("mode", networks.STD_MODES)
+def test_min_std_floors_the_std_of_either_mode(mode):
+  floor = 0.2
+  policy = networks.GaussianPolicy(3, (8,), std_mode=mode, min_std=floor, init_log_std=-5.0)
+  obs = jax.random.normal(jax.random.PRNGKey(0), (5, 4))
+  params = policy.init(jax.random.PRNGKey(1), obs)
+  # Drive the std head (or vector) far below the floor.
+  params = jax.tree.map(lambda x: x - 20.0, params)
+  _, log_std = policy.apply(params, obs)
+  np.testing.assert_allclose(np.exp(log_std), floor, rtol=1e-4)
+  # Above the floor the floor leaves the vector as it was.
+  if mode == "vector":
+    raised = jax.tree.map(lambda x: x + 40.0, params)
+    _, log_std = policy.apply(raised, obs)
+    np.testing.assert_allclose(log_std, 15.0, rtol=1e-6)
+
+
+@pytest.mark.parametrize("floor", [0.0, -0.1, 1.0])
+def test_a_min_std_outside_0_1_is_refused(floor):
+  with pytest.raises(ValueError, match=r"policy_min_std must be in \(0, 1\)"):
+    dataclasses.replace(experts.RECIPES["pointmass"].config, policy_min_std=floor).validate()
+
+
+def test_expert_round_trip_keeps_its_min_std(tmp_path):
+  config = dataclasses.replace(experts.RECIPES["pointmass"].config, policy_std="softplus",
+                               policy_min_std=0.3)
+  ac = networks.make_actor_critic(2, config.policy_hidden, std_mode="softplus", min_std=0.3)
+  params = ac.policy.init(jax.random.PRNGKey(3), jnp.zeros((1, 4)))
+  experts.save(tmp_path / "e", "pointmass", config, params, RunningStats.create(4), {})
+  loaded = experts.load("pointmass", tmp_path / "e")
+  assert loaded.actor_critic.policy.min_std == 0.3
+
+
+@pytest.mark.parametrize("mode", networks.STD_MODES)
 def test_expert_round_trip_keeps_its_std_mode(tmp_path, mode):
   config = dataclasses.replace(experts.RECIPES["pointmass"].config, policy_std=mode)
   ac = networks.make_actor_critic(2, config.policy_hidden, std_mode=mode)

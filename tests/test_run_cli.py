@@ -32,6 +32,7 @@ def snapshot(path: Path):
     (dict(algo="gail", k="1"), "--algo gail is k = 0"),
     (dict(seeds=0), "--seeds must be >= 1"),
     (dict(seed=-1), "--seed must be >= 0"),
+    (dict(policy_min_std=0.0), "--policy-min-std must be in (0, 1)"),
     (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
     (dict(algo="dagger", normalize_reward=True), "--normalize-reward: dagger learns no reward"),
     (dict(algo="bc", bc_l2_weight=-1.0), "--bc-l2-weight must be >= 0"),

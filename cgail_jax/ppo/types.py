@@ -36,6 +36,8 @@ class PPOConfig:
   activation: str = "swish"
   policy_std: str = "vector"
   """How the policy's std is parametrised: ``networks.STD_MODES``."""
+  policy_min_std: float = 1e-3
+  """The policy std's floor (``networks.GaussianPolicy.min_std``)."""
   action_squash: str = "clip"
   """How a Gaussian sample becomes an env action: "clip" to [-1, 1], or "tanh" (brax's,
   with the tanh log-det-Jacobian in the entropy): ``networks.SQUASHES``."""
@@ -84,6 +86,7 @@ class PPOConfig:
     if not self.policy_out_scale > 0:
       raise ValueError(f"policy_out_scale must be > 0, got {self.policy_out_scale}")
     networks.check_std_mode(self.policy_std, "policy_std")
+    networks.check_min_std(self.policy_min_std, "policy_min_std")
     networks.check_squash(self.action_squash)
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
                  "num_epochs"):
