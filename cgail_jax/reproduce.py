@@ -125,6 +125,9 @@ class Args:
   """Host-loop chunks per run; each ends with an evaluation, a point of curves.csv."""
   eval_episodes: int = _RUN.eval_episodes
   """Deterministic evaluation episodes per run after each chunk."""
+  policy_min_std: float | None = None
+  """Floor of every method's policy std (None: the recipe's, 1e-3; run.py's
+  --policy-min-std), the same for all so the comparison stays fair."""
   methods: tuple[str, ...] = METHODS
   """Methods to run: any of cgail (k = 0.1, 1, 10), gail, airl, bc, dagger."""
   results: Path = Path("results")
@@ -174,7 +177,8 @@ def plan(args: Args) -> list[Program]:
                      f"names among {', '.join(METHODS)}")
   common = dict(env=args.env, seeds=args.seeds, seed=0, num_envs=args.num_envs,
                 chunks=args.chunks, eval_episodes=args.eval_episodes,
-                max_seconds=args.max_seconds, force=args.force)
+                max_seconds=args.max_seconds, force=args.force,
+                policy_min_std=args.policy_min_std)
   root, chosen, programs = runs_dir(args), set(args.methods), []
 
   def add(name, algo, k, total, methods):

@@ -164,6 +164,13 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
 
 
+def test_policy_min_std_reaches_every_program(tmp_path):
+  programs = reproduce.plan(tiny(tmp_path, policy_min_std=0.2))
+  assert [p.name for p in programs] == ["cgail", "airl", "bc", "dagger"]
+  assert [p.config.policy_min_std for p in programs] == [0.2] * 4
+  assert {p.config.policy_min_std for p in reproduce.plan(tiny(tmp_path))} == {None}
+
+
 def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
   margin, weights = reproduce.DEADLINE_MARGIN_S, reproduce.PROGRAM_WEIGHTS
   limit = lambda name="cgail", pending=("cgail",), **kw: lambda elapsed: (
@@ -194,6 +201,7 @@ def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
     (lambda t: None, dict(methods=("gail", "ppo")), "expected distinct names"),
     (lambda t: None, dict(env="humanoidx"), "unknown task 'humanoidx'"),
     (lambda t: None, dict(deadline_seconds=0.0), "--deadline-seconds must be > 0"),
+    (lambda t: None, dict(policy_min_std=1.5), "--policy-min-std must be in (0, 1)"),
 ])
 def test_user_errors_stop_before_running(capsys, tmp_path, setup, overrides, message):
   setup(tmp_path)
