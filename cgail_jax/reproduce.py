@@ -407,7 +407,8 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
         "run_commits": {"first_session": first.get("commit"),
                         "last_session": last.get("commit")},
         "run_devices": {"first_session": first.get("device"),
-                        "last_session": last.get("device")}}
+                        "last_session": last.get("device")},
+        "solver": first.get("solver")}  # absent from run dirs made before 2026-12-15
   here = {"device": cli.device_description(), "date": datetime.date.today().isoformat(),
           "commit": cli.git_commit()}
   device_s = round(sum(timing.values()), 1)

@@ -177,6 +177,13 @@ def config_record(cfg: RunConfig) -> dict:
   return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 
+def solver_record(task: str) -> dict | None:
+  """The MJX solver settings ``task`` trains under (``envs.make``'s "tuned"; None for a
+  task MJX does not simulate): config.json keeps them, as TUNED may move."""
+  settings = envs.solver_lib.resolve(task, "tuned")
+  return settings.as_dict() if settings is not None else None
+
+
 def from_record(record: dict) -> RunConfig:
   """The RunConfig of a config.json's ``args`` (``config_record``); unknown keys dropped."""
   fields = {f.name: f for f in dataclasses.fields(RunConfig)}
@@ -253,6 +260,7 @@ def run(cfg: RunConfig) -> Path:
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": commit,
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
         "normalize_reward": cfg.train_normalize_reward(),
+        "solver": solver_record(cfg.env),
         "device": cli.device_description()}, force=cfg.force)
   note = runs.accelerator_note()
   if note:

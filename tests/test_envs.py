@@ -149,3 +149,11 @@ def test_swimmer_reward_is_forward_velocity_minus_control_cost(stepped):
   np.testing.assert_allclose(reward, expected, rtol=1e-4, atol=1e-6)
   np.testing.assert_allclose(obs[:, :3], q1[:, 2:], atol=1e-6)  # angles, not the sliders
   np.testing.assert_allclose(obs[:, 3:], qd, atol=1e-6)
+
+
+def test_run_dirs_record_the_solver_settings_they_train_under():
+  from cgail_jax import runner
+  assert runner.solver_record("walker2d") == envs.solver_lib.TUNED["walker2d"].as_dict()
+  assert runner.solver_record("walker2d") == {"solver": "newton", "iterations": 4,
+                                              "ls_iterations": 4}
+  assert runner.solver_record("pointmass") is None

@@ -141,6 +141,7 @@ def test_run_json_records_the_reproduction(tree):
   assert 0 < run["device_s"] <= run["wall_s"]
   for name, p in programs.items():
     assert p["config"] == read_json(args.runs_dir / name / "config.json")["args"]
+    assert "solver" in p and p["solver"] is None  # the point mass is not MuJoCo
   assert programs["bc"]["config"]["total_steps"] == BC_STEPS
   assert programs["dagger"]["config"]["total_steps"] == DAGGER_STEPS
 

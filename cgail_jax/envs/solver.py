@@ -50,19 +50,23 @@ BRAX = {
     "walker2d": SolverSettings("newton", 4, 50),
 }
 
-# Chosen by benchmarks/solver_settings.py (4096 envs). Hopper and Walker2d on one H100
-# (2026-12-13, benchmarks/results/solver_settings-2026-12-13-NVIDIA_H100_80GB_HBM3.md):
-# Hopper 2/4 at 5.7x, Walker2d 4/8 at 2.9x (the best passing one). HalfCheetah on one H200
-# (2026-12-14, ...-2026-12-14-NVIDIA_H200.md): every 4-iteration setting drifts 0.0100-0.0103
-# and 3 iterations 0.0117, so only 4/9 passes (0.0100), at 2.9x. Swimmer (no contacts) on
-# this project's CPU, 256 envs (2026-12-14, solver_settings_swimmer-2026-12-14-cpu.md):
-# 1/4 at 2.95x, drift 0.00008 (its GPU speed-up is not yet measured).
+# Chosen by benchmarks/solver_settings.py (4096 envs, drift limit 0.01). Hopper on one H100
+# (2026-12-13, benchmarks/results/solver_settings-2026-12-13-NVIDIA_H100_80GB_HBM3.md): 2/4 at
+# 5.7x. Walker2d and HalfCheetah on one H200 (2026-12-15, solver_settings_{walker2d,
+# halfcheetah}-2026-12-15-NVIDIA_H200.md): 4/4 at 3.63x (drift 0.0009) and 3.82x (drift
+# 0.0099999: every 4-iteration HalfCheetah setting drifts 0.0100-0.0103 whatever its line
+# search, so 4/4 is no further from brax's physics than 4/9, the choice until then); 3
+# iterations drift 0.0105 (Walker2d) and 0.0117 (HalfCheetah). Until 2026-12-15 Walker2d ran
+# 4/8 and HalfCheetah 4/9: the shipped experts, demos and results/ trees before then used
+# those. Swimmer (no contacts) on this project's CPU, 256 envs (2026-12-14,
+# solver_settings_swimmer-2026-12-14-cpu.md): 1/4 at 2.95x, drift 0.00008 (its GPU speed-up
+# is not yet measured).
 TUNED = {
     "ant": BRAX["ant"],
-    "halfcheetah": SolverSettings("newton", 4, 9),
+    "halfcheetah": SolverSettings("newton", 4, 4),
     "hopper": SolverSettings("newton", 2, 4),
     "swimmer": SolverSettings("newton", 1, 4),
-    "walker2d": SolverSettings("newton", 4, 8),
+    "walker2d": SolverSettings("newton", 4, 4),
 }
 
 
