@@ -120,3 +120,11 @@ def test_device_description_says_a_matmul_precision_the_user_set():
     assert cli.device_description() == plain + ", matmul precision highest"
   finally:
     jax.config.update("jax_default_matmul_precision", before)
+
+
+def test_policy_min_std_reaches_ppo_and_bc_warm_start():
+  from cgail_jax.baselines import BCConfig
+  assert runner.ppo_setup(RunConfig(env="hopper"))[0].policy_min_std == 1e-3
+  ppo_cfg = runner.ppo_setup(RunConfig(env="hopper", policy_min_std=0.2))[0]
+  assert ppo_cfg.policy_min_std == 0.2
+  assert BCConfig.from_ppo(ppo_cfg).policy_min_std == 0.2
