@@ -53,9 +53,9 @@ class RunConfig:
   entropy_cost: float | None = None
   """PPO entropy bonus (default: the task's recipe)."""
   policy_min_std: float | None = None
-  """Floor of the policy's std (default: the task's recipe, 1e-3): softplus(x) + floor,
-  a lower bound on the policy's entropy that GAIL's deterministic demos otherwise pull
-  down."""
+  """Floor of the policy's std (default: the task's recipe, 1e-3): softplus(x) + floor (a
+  vector std is clamped at it), a lower bound on the policy's entropy, which deterministic
+  demos otherwise pull down (results/policy_min_std/README.md)."""
   disc_learning_rate: float = 3e-4
   disc_updates: int = 8
   """Discriminator minibatch steps per training iteration, each on a fresh expert batch."""
