@@ -159,9 +159,10 @@ def load(task: str, directory=None) -> Expert:
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: action_squash {squash!r} "
                                      f"is not one of {networks.SQUASHES}")
   min_std = meta.get("policy_min_std", 1e-3)  # absent: written before the floor was an option
-  if not (isinstance(min_std, (int, float)) and 0 < min_std < 1):
-    raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: policy_min_std {min_std!r} "
-                                     "is not a number in (0, 1)")
+  try:
+    networks.check_min_std(min_std, "policy_min_std")
+  except ValueError as e:
+    raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: {e}") from None
   ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
                                   activation=meta["activation"],
                                   std_mode=meta.get("policy_std", "vector"),

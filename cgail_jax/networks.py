@@ -62,9 +62,9 @@ demonstrations from a clip policy can be exactly +-1 (atanh(1 - 1e-6) = 7.25).""
 
 
 def check_min_std(min_std: float, name: str = "min_std") -> None:
-  """Raises ValueError (naming the option ``name``) unless 0 < ``min_std`` < 1."""
-  if not 0 < min_std < 1:
-    raise ValueError(f"{name} must be in (0, 1), got {min_std}")
+  """Raises ValueError (naming the option ``name``) unless ``min_std`` is a number in (0, 1)."""
+  if not (isinstance(min_std, (int, float)) and 0 < min_std < 1):
+    raise ValueError(f"{name} must be a number in (0, 1), got {min_std!r}")
 
 
 def check_std_mode(std_mode: str, name: str = "std_mode") -> None:

@@ -1,6 +1,7 @@
 """The policy's two std parametrisations, and an expert's round trip keeping its own."""
 
 import dataclasses
+import json
 
 import jax
 import jax.numpy as jnp
@@ -60,7 +61,7 @@ def test_min_std_floors_the_std_of_either_mode(mode):
 
 @pytest.mark.parametrize("floor", [0.0, -0.1, 1.0])
 def test_a_min_std_outside_0_1_is_refused(floor):
-  with pytest.raises(ValueError, match=r"policy_min_std must be in \(0, 1\)"):
+  with pytest.raises(ValueError, match=r"policy_min_std must be a number in \(0, 1\)"):
     dataclasses.replace(experts.RECIPES["pointmass"].config, policy_min_std=floor).validate()
 
 
@@ -72,6 +73,14 @@ def test_expert_round_trip_keeps_its_min_std(tmp_path):
   experts.save(tmp_path / "e", "pointmass", config, params, RunningStats.create(4), {})
   loaded = experts.load("pointmass", tmp_path / "e")
   assert loaded.actor_critic.policy.min_std == 0.3
+  meta = tmp_path / "e" / experts.EXPERT_JSON
+  for bad in (0.0, "x"):
+    record = json.loads(meta.read_text())
+    meta.write_text(json.dumps({**record, "policy_min_std": bad}))
+    with pytest.raises(experts.checkpoint.CheckpointError,
+                       match=rf"expert.json: policy_min_std must be a number in \(0, 1\), "
+                             rf"got {bad!r}"):
+      experts.load("pointmass", tmp_path / "e")
 
 
 @pytest.mark.parametrize("mode", networks.STD_MODES)
