@@ -158,7 +158,8 @@ def load(task: str, directory=None) -> Expert:
   if squash not in networks.SQUASHES:
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: action_squash {squash!r} "
                                      f"is not one of {networks.SQUASHES}")
-  min_std = meta.get("policy_min_std", 1e-3)  # absent: written before the floor was an option
+  # absent: written before the floor was an option, when every expert had the default
+  min_std = meta.get("policy_min_std", networks.MIN_STD)
   try:
     networks.check_min_std(min_std, "policy_min_std")
   except ValueError as e:

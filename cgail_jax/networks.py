@@ -61,6 +61,10 @@ TANH_EPS = 1e-6
 demonstrations from a clip policy can be exactly +-1 (atanh(1 - 1e-6) = 7.25)."""
 
 
+MIN_STD = 1e-3
+"""The policy std's default floor (``GaussianPolicy.min_std``), every recipe's."""
+
+
 def check_min_std(min_std: float, name: str = "min_std") -> None:
   """Raises ValueError (naming the option ``name``) unless ``min_std`` is a number in (0, 1)."""
   if not (isinstance(min_std, (int, float)) and 0 < min_std < 1):
@@ -91,7 +95,7 @@ class GaussianPolicy(nn.Module):
   activation: str = "swish"
   init_log_std: float = -0.5
   std_mode: str = "vector"
-  min_std: float = 1e-3
+  min_std: float = MIN_STD
   """The std's floor: softplus(x) + min_std for ``std_mode="softplus"``; the learned
   vector is clamped at log(min_std) for ``"vector"``."""
   action_squash: str = "clip"
@@ -227,7 +231,7 @@ def make_actor_critic(action_size: int,
                       activation: str = "swish", std_mode: str = "vector",
                       action_squash: str = "clip",
                       policy_out_scale: float = 0.01,
-                      min_std: float = 1e-3) -> ActorCritic:
+                      min_std: float = MIN_STD) -> ActorCritic:
   check_squash(action_squash)
   check_min_std(min_std)
   return ActorCritic(

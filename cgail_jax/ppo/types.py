@@ -36,7 +36,7 @@ class PPOConfig:
   activation: str = "swish"
   policy_std: str = "vector"
   """How the policy's std is parametrised: ``networks.STD_MODES``."""
-  policy_min_std: float = 1e-3
+  policy_min_std: float = networks.MIN_STD
   """The policy std's floor (``networks.GaussianPolicy.min_std``)."""
   action_squash: str = "clip"
   """How a Gaussian sample becomes an env action: "clip" to [-1, 1], or "tanh" (brax's,
