@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Literal
 
 ALGOS = ("gail", "cgail", "airl", "bc", "dagger")
+DEFAULT_K = {"cgail": "1"}  # --k when not given; every other algorithm: 0
 
 # BC's (learning rate, batch size) per task. 1e-3 x 256 everywhere but HalfCheetah, where two
 # of five seeds stayed at the random policy's level (results/cpu_probes/
@@ -24,9 +25,10 @@ class RunConfig:
   """Task: ant, halfcheetah, hopper, swimmer or walker2d."""
   algo: str = "cgail"
   """gail (k = 0), cgail (controlled GAIL, eq. 31), airl, bc or dagger."""
-  k: str = "1"
+  k: str | None = None
   """Controller gain(s), comma separated, e.g. 0.1,1,10: every value runs in one vmapped
-  program. Used by cgail and airl (controlled AIRL when > 0); gail forces 0."""
+  program. Used by cgail and airl (controlled AIRL when > 0); gail is 0. Default: 1 for
+  cgail, 0 (plain AIRL, plain GAIL) for airl and gail."""
   alpha: str = "0"
   """Generator controller gain(s) (eq. 19), comma separated; every (k, alpha) runs in one
   vmapped program. 0: off, the paper's D-only controlled GAIL; < 0: negative feedback
@@ -99,7 +101,7 @@ class RunConfig:
   """Replace an existing --out directory."""
 
   def ks(self) -> list[float]:
-    values = _numbers("k", self.k)
+    values = _numbers("k", self.k if self.k is not None else DEFAULT_K.get(self.algo, "0"))
     if any(v < 0 for v in values):
       raise ValueError(f"--k {self.k}: the controller gain must be >= 0")
     return values

@@ -128,3 +128,14 @@ def test_policy_min_std_reaches_ppo_and_bc_warm_start():
   ppo_cfg = runner.ppo_setup(RunConfig(env="hopper", policy_min_std=0.2))[0]
   assert ppo_cfg.policy_min_std == 0.2
   assert BCConfig.from_ppo(ppo_cfg).policy_min_std == 0.2
+
+
+def test_default_k_follows_the_algorithm():
+  # `run.py --algo gail` and `--algo airl` without --k are plain GAIL and plain AIRL
+  # (a default of 1 for every algorithm made the first an error, the second controlled AIRL).
+  assert RunConfig(algo="cgail").ks() == [1.0]
+  for algo in ("gail", "airl", "bc", "dagger"):
+    cfg = RunConfig(algo=algo)
+    cfg.validate()
+    assert cfg.ks() == [0.0], algo
+  assert RunConfig(algo="airl", k="0.5,2").ks() == [0.5, 2.0]
