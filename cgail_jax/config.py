@@ -58,6 +58,10 @@ class RunConfig:
   """Floor of the policy's std (default: the task's recipe, 1e-3): softplus(x) + floor (a
   vector std is clamped at it), a lower bound on the policy's entropy, which deterministic
   demos otherwise pull down (results/policy_min_std/README.md)."""
+  policy_init_std: float | None = None
+  """The policy's std at the start (default: softplus(0) + the floor, 0.69 at the recipes'
+  floor, so a larger --policy-min-std also raises the start: 0.89 at 0.2; a vector std's
+  recipe start otherwise). Must lie above the floor."""
   disc_learning_rate: float = 3e-4
   disc_updates: int = 8
   """Discriminator minibatch steps per training iteration, each on a fresh expert batch."""
@@ -144,6 +148,11 @@ class RunConfig:
       raise ValueError("--total-steps must be >= 1")
     if self.policy_min_std is not None and not 0 < self.policy_min_std < 1:
       raise ValueError(f"--policy-min-std must be in (0, 1), got {self.policy_min_std}")
+    if self.policy_init_std is not None and not (
+        math.isfinite(self.policy_init_std)
+        and self.policy_init_std > (self.policy_min_std or 0.0)):
+      raise ValueError(f"--policy-init-std must be a finite number above the std's floor "
+                       f"(--policy-min-std), got {self.policy_init_std}")
     if self.seed < 0:  # PRNGKey(-1) wraps to PRNGKey(2**32 - 1): two labels, one run
       raise ValueError("--seed must be >= 0")
     if self.bc_learning_rate is not None and not self.bc_learning_rate > 0:

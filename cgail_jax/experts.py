@@ -141,7 +141,8 @@ def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: Runn
                          {"policy": policy_params, "obs_stats": obs_stats})
   meta = dict(info, task=task, policy_hidden=list(config.policy_hidden),
               activation=config.activation, policy_std=config.policy_std,
-              policy_min_std=config.policy_min_std, action_squash=config.action_squash,
+              policy_min_std=config.policy_min_std, policy_init_std=config.policy_init_std,
+              action_squash=config.action_squash,
               observation_size=int(obs_stats.mean.shape[0]))
   checkpoint.write_json(directory / EXPERT_JSON, meta)
 
@@ -160,15 +161,18 @@ def load(task: str, directory=None) -> Expert:
                                      f"is not one of {networks.SQUASHES}")
   # absent: written before the floor was an option, when every expert had the default
   min_std = meta.get("policy_min_std", networks.MIN_STD)
+  init_std = meta.get("policy_init_std")  # absent or None: the start moved with the floor
   try:
     networks.check_min_std(min_std, "policy_min_std")
+    networks.check_init_std(init_std, min_std, "policy_init_std")
   except ValueError as e:
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: {e}") from None
   ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
                                   activation=meta["activation"],
                                   std_mode=meta.get("policy_std", "vector"),
                                   action_squash=squash,
-                                  min_std=float(min_std))
+                                  min_std=float(min_std),
+                                  init_std=None if init_std is None else float(init_std))
   template = {
       "policy": ac.policy.init(jax.random.PRNGKey(0), jnp.zeros((1, spec.observation_size))),
       "obs_stats": RunningStats.create(spec.observation_size),

@@ -159,7 +159,7 @@ def fit_for_policy(config: GeneratorControlConfig, expert: demos.ExpertData,
   hidden = policy.hidden_sizes if config.policy_hidden is None else config.policy_hidden
   bc = BC.create(BCConfig(batch_size=config.batch_size, policy_hidden=tuple(hidden),
                           activation=policy.activation, policy_std=policy.std_mode,
-                          policy_min_std=policy.min_std,
+                          policy_min_std=policy.min_std, policy_init_std=policy.init_std,
                           action_squash=policy.action_squash,
                           normalize_observations=normalize_observations), policy.action_size)
   density, _ = fit_expert_density(expert, bc, jax.random.PRNGKey(config.seed),

@@ -71,6 +71,17 @@ def check_min_std(min_std: float, name: str = "min_std") -> None:
     raise ValueError(f"{name} must be a number in (0, 1), got {min_std!r}")
 
 
+def check_init_std(init_std: float | None, min_std: float, name: str = "init_std") -> None:
+  """Raises ValueError (naming ``name``) unless ``init_std`` is None or a number above the
+  floor ``min_std`` and finite."""
+  if init_std is None:
+    return
+  if not (isinstance(init_std, (int, float)) and math.isfinite(init_std)
+          and init_std > min_std):
+    raise ValueError(f"{name} must be a number above the std's floor {min_std:g}, "
+                     f"got {init_std!r}")
+
+
 def check_std_mode(std_mode: str, name: str = "std_mode") -> None:
   """Raises ValueError (naming the option ``name``) unless ``std_mode`` is in STD_MODES."""
   if std_mode not in STD_MODES:
@@ -98,6 +109,11 @@ class GaussianPolicy(nn.Module):
   min_std: float = MIN_STD
   """The std's floor: softplus(x) + min_std for ``std_mode="softplus"``; the learned
   vector is clamped at log(min_std) for ``"vector"``."""
+  init_std: float | None = None
+  """The std at the start: softplus(x + c) + min_std with c such that a zero head output
+  gives it (``"softplus"``), or the vector's initial value in place of ``init_log_std``
+  (``"vector"``). None: c = 0, so the start is softplus(0) + min_std and moves with the
+  floor (0.694 at the default floor, 0.893 at 0.2), and ``init_log_std``."""
   action_squash: str = "clip"
   out_scale: float = 0.01
   """Variance scale of the output layer's initial weights: 0.01 starts every state near the
@@ -107,15 +123,19 @@ class GaussianPolicy(nn.Module):
   def __call__(self, obs):
     check_squash(self.action_squash)
     check_std_mode(self.std_mode)
+    check_init_std(self.init_std, self.min_std)
     if self.std_mode == "softplus":
       out = MLP(self.hidden_sizes, 2 * self.action_size, self.activation,
                 out_scale=self.out_scale)(obs)
       mean, pre_std = jnp.split(out, 2, axis=-1)
+      if self.init_std is not None:  # c = softplus^-1(init_std - min_std)
+        pre_std = pre_std + math.log(math.expm1(self.init_std - self.min_std))
       return mean, jnp.log(jax.nn.softplus(pre_std) + self.min_std)
     mean = MLP(self.hidden_sizes, self.action_size, self.activation,
                out_scale=self.out_scale)(obs)
+    init_log_std = self.init_log_std if self.init_std is None else math.log(self.init_std)
     log_std = self.param(
-        "log_std", nn.initializers.constant(self.init_log_std), (self.action_size,))
+        "log_std", nn.initializers.constant(init_log_std), (self.action_size,))
     log_std = jnp.maximum(log_std, jnp.log(self.min_std))
     return mean, jnp.broadcast_to(log_std, mean.shape)
 
@@ -231,12 +251,15 @@ def make_actor_critic(action_size: int,
                       activation: str = "swish", std_mode: str = "vector",
                       action_squash: str = "clip",
                       policy_out_scale: float = 0.01,
-                      min_std: float = MIN_STD) -> ActorCritic:
+                      min_std: float = MIN_STD,
+                      init_std: float | None = None) -> ActorCritic:
   check_squash(action_squash)
   check_min_std(min_std)
+  check_init_std(init_std, min_std)
   return ActorCritic(
       policy=GaussianPolicy(action_size, tuple(policy_hidden), activation,
                             std_mode=std_mode, action_squash=action_squash,
-                            out_scale=policy_out_scale, min_std=min_std),
+                            out_scale=policy_out_scale, min_std=min_std,
+                            init_std=init_std),
       value=ValueNetwork(tuple(value_hidden), activation),
   )

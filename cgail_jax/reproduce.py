@@ -128,6 +128,9 @@ class Args:
   policy_min_std: float | None = None
   """Floor of every method's policy std (None: the recipe's, 1e-3; run.py's
   --policy-min-std), the same for all so the comparison stays fair."""
+  policy_init_std: float | None = None
+  """Every method's starting policy std (None: softplus(0) + the floor; run.py's
+  --policy-init-std)."""
   methods: tuple[str, ...] = METHODS
   """Methods to run: any of cgail (k = 0.1, 1, 10), gail, airl, bc, dagger."""
   results: Path = Path("results")
@@ -178,7 +181,7 @@ def plan(args: Args) -> list[Program]:
   common = dict(env=args.env, seeds=args.seeds, seed=0, num_envs=args.num_envs,
                 chunks=args.chunks, eval_episodes=args.eval_episodes,
                 max_seconds=args.max_seconds, force=args.force,
-                policy_min_std=args.policy_min_std)
+                policy_min_std=args.policy_min_std, policy_init_std=args.policy_init_std)
   root, chosen, programs = runs_dir(args), set(args.methods), []
 
   def add(name, algo, k, total, methods):

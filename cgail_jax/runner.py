@@ -23,7 +23,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from cgail_jax import cli, demos, envs, evaluation, experts, loop, runs, scores, sharding
+from cgail_jax import (cli, demos, envs, evaluation, experts, loop, networks, runs, scores,
+                       sharding)
 from cgail_jax import generator_control as gc
 from cgail_jax.adversarial import Adversarial, AdversarialConfig, AdversarialHParams
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
@@ -64,6 +65,9 @@ def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
     ppo_cfg = dataclasses.replace(ppo_cfg, num_envs=cfg.num_envs)
   if cfg.policy_min_std is not None:
     ppo_cfg = dataclasses.replace(ppo_cfg, policy_min_std=cfg.policy_min_std)
+  if cfg.policy_init_std is not None:  # above the recipe's floor too, not only the flag's
+    networks.check_init_std(cfg.policy_init_std, ppo_cfg.policy_min_std, "--policy-init-std")
+    ppo_cfg = dataclasses.replace(ppo_cfg, policy_init_std=cfg.policy_init_std)
   overrides = {k: getattr(cfg, k) for k in ("learning_rate", "entropy_cost")
                if getattr(cfg, k) is not None}
   # The learned reward has its own scale: no environment reward scaling.

@@ -59,6 +59,38 @@ def test_min_std_floors_the_std_of_either_mode(mode):
     np.testing.assert_allclose(log_std, 15.0, rtol=1e-6)
 
 
+@pytest.mark.parametrize("mode", networks.STD_MODES)
+def test_init_std_sets_the_start_and_leaves_the_floor(mode):
+  obs = jax.random.normal(jax.random.PRNGKey(0), (5, 4))
+
+  def start_std(policy):
+    params = policy.init(jax.random.PRNGKey(1), obs)
+    zero = jax.tree.map(jnp.zeros_like, params)  # a zero head output (softplus mode)
+    if mode == "vector":
+      zero = params  # the vector is a parameter: its initial value is the start
+    return np.exp(np.asarray(policy.apply(zero, obs)[1])), params
+
+  # Default: the start moves with the floor (softplus(0) + floor; the vector's init_log_std).
+  std, _ = start_std(networks.GaussianPolicy(3, (8,), std_mode=mode, min_std=0.2))
+  np.testing.assert_allclose(std, np.log(2.0) + 0.2 if mode == "softplus" else np.exp(-0.5),
+                             rtol=1e-5)
+  # init_std: that start, whatever the floor.
+  policy = networks.GaussianPolicy(3, (8,), std_mode=mode, min_std=0.2, init_std=0.7)
+  std, params = start_std(policy)
+  np.testing.assert_allclose(std, 0.7, rtol=1e-5)
+  # The floor still holds below it.
+  _, log_std = policy.apply(jax.tree.map(lambda x: x - 40.0, params), obs)
+  np.testing.assert_allclose(np.exp(log_std), 0.2, rtol=1e-4)
+
+
+@pytest.mark.parametrize("init_std", [0.2, 0.1, float("nan"), "x"])
+def test_an_init_std_not_above_the_floor_is_refused(init_std):
+  with pytest.raises(ValueError, match=r"policy_init_std must be a number above the std's "
+                                       r"floor 0.2, got"):
+    dataclasses.replace(experts.RECIPES["pointmass"].config, policy_min_std=0.2,
+                        policy_init_std=init_std).validate()
+
+
 @pytest.mark.parametrize("floor", [0.0, -0.1, 1.0])
 def test_a_min_std_outside_0_1_is_refused(floor):
   with pytest.raises(ValueError, match=r"policy_min_std must be a number in \(0, 1\)"):
@@ -73,6 +105,7 @@ def test_expert_round_trip_keeps_its_min_std(tmp_path):
   experts.save(tmp_path / "e", "pointmass", config, params, RunningStats.create(4), {})
   loaded = experts.load("pointmass", tmp_path / "e")
   assert loaded.actor_critic.policy.min_std == 0.3
+  assert loaded.actor_critic.policy.init_std is None
   meta = tmp_path / "e" / experts.EXPERT_JSON
   for bad in (0.0, "x"):
     record = json.loads(meta.read_text())
@@ -107,3 +140,23 @@ def test_out_scale_sets_the_output_layers_initial_weight_variance():
     kernel = policy.init(jax.random.PRNGKey(0), obs)["params"]["MLP_0"]["Dense_1"]["kernel"]
     np.testing.assert_allclose(float(jnp.std(kernel)), np.sqrt(scale / 64), rtol=0.15)
   assert networks.GaussianPolicy(3).out_scale == 0.01  # the default stays the old init
+
+
+def test_expert_round_trip_keeps_its_init_std(tmp_path):
+  config = dataclasses.replace(experts.RECIPES["pointmass"].config, policy_std="softplus",
+                               policy_min_std=0.2, policy_init_std=0.7)
+  ac = networks.make_actor_critic(2, config.policy_hidden, std_mode="softplus", min_std=0.2,
+                                  init_std=0.7)
+  params = ac.policy.init(jax.random.PRNGKey(3), jnp.zeros((1, 4)))
+  experts.save(tmp_path / "e", "pointmass", config, params, RunningStats.create(4), {})
+  loaded = experts.load("pointmass", tmp_path / "e")
+  assert loaded.actor_critic.policy.init_std == 0.7
+  obs = jax.random.normal(jax.random.PRNGKey(4), (3, 4))
+  np.testing.assert_array_equal(loaded.actor_critic.policy.apply(loaded.policy_params, obs)[1],
+                                ac.policy.apply(params, obs)[1])
+  meta = tmp_path / "e" / experts.EXPERT_JSON
+  meta.write_text(json.dumps({**json.loads(meta.read_text()), "policy_init_std": 0.1}))
+  with pytest.raises(experts.checkpoint.CheckpointError,
+                     match=r"expert.json: policy_init_std must be a number above the std's "
+                           r"floor 0.2, got 0.1"):
+    experts.load("pointmass", tmp_path / "e")

@@ -170,6 +170,8 @@ def test_policy_min_std_reaches_every_program(tmp_path):
   assert [p.name for p in programs] == ["cgail", "airl", "bc", "dagger"]
   assert [p.config.policy_min_std for p in programs] == [0.2] * 4
   assert {p.config.policy_min_std for p in reproduce.plan(tiny(tmp_path))} == {None}
+  programs = reproduce.plan(tiny(tmp_path, policy_min_std=0.2, policy_init_std=0.69))
+  assert [p.config.policy_init_std for p in programs] == [0.69] * 4
 
 
 def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):

@@ -33,6 +33,8 @@ def snapshot(path: Path):
     (dict(seeds=0), "--seeds must be >= 1"),
     (dict(seed=-1), "--seed must be >= 0"),
     (dict(policy_min_std=0.0), "--policy-min-std must be in (0, 1)"),
+    (dict(policy_min_std=0.2, policy_init_std=0.2), "--policy-init-std must be a finite number"),
+    (dict(policy_init_std=5e-4), "--policy-init-std must be a number above the std's floor"),
     (dict(algo="bc", fixed_horizon=True), "--fixed-horizon: bc never steps an environment"),
     (dict(algo="dagger", normalize_reward=True), "--normalize-reward: dagger learns no reward"),
     (dict(algo="bc", bc_l2_weight=-1.0), "--bc-l2-weight must be >= 0"),
@@ -128,6 +130,10 @@ def test_policy_min_std_reaches_ppo_and_bc_warm_start():
   ppo_cfg = runner.ppo_setup(RunConfig(env="hopper", policy_min_std=0.2))[0]
   assert ppo_cfg.policy_min_std == 0.2
   assert BCConfig.from_ppo(ppo_cfg).policy_min_std == 0.2
+  assert ppo_cfg.policy_init_std is None
+  ppo_cfg = runner.ppo_setup(RunConfig(env="hopper", policy_min_std=0.2,
+                                       policy_init_std=0.69))[0]
+  assert (ppo_cfg.policy_init_std, BCConfig.from_ppo(ppo_cfg).policy_init_std) == (0.69, 0.69)
 
 
 def test_default_k_follows_the_algorithm():

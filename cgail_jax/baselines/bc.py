@@ -52,6 +52,8 @@ class BCConfig:
   """The policy's std parametrisation (``networks.STD_MODES``), as PPO's."""
   policy_min_std: float = PPOConfig.policy_min_std
   """The policy std's floor, as PPO's."""
+  policy_init_std: float | None = PPOConfig.policy_init_std
+  """The policy's starting std, as PPO's."""
   action_squash: str = PPOConfig.action_squash
   """How the policy's samples become env actions (``networks.SQUASHES``), as PPO's."""
   normalize_observations: bool = True
@@ -62,7 +64,9 @@ class BCConfig:
     """The BC config whose policy network is ``ppo_config``'s (for a warm start)."""
     kwargs = dict(policy_hidden=tuple(ppo_config.policy_hidden),
                   activation=ppo_config.activation, policy_std=ppo_config.policy_std,
-                  policy_min_std=ppo_config.policy_min_std, action_squash=ppo_config.action_squash,
+                  policy_min_std=ppo_config.policy_min_std,
+                  policy_init_std=ppo_config.policy_init_std,
+                  action_squash=ppo_config.action_squash,
                   normalize_observations=ppo_config.normalize_observations)
     return cls(**{**kwargs, **overrides})
 
@@ -73,6 +77,7 @@ class BCConfig:
       raise ValueError(f"policy_hidden sizes must be >= 1, got {tuple(self.policy_hidden)}")
     networks.check_std_mode(self.policy_std, "policy_std")
     networks.check_min_std(self.policy_min_std, "policy_min_std")
+    networks.check_init_std(self.policy_init_std, self.policy_min_std, "policy_init_std")
     networks.check_squash(self.action_squash)
     if not callable(getattr(nn, self.activation, None)):
       raise ValueError(f"activation {self.activation!r} is not a flax.linen activation "
@@ -165,7 +170,8 @@ class BC:
                                     activation=config.activation,
                                     std_mode=config.policy_std,
                                     action_squash=config.action_squash,
-                                    min_std=config.policy_min_std)
+                                    min_std=config.policy_min_std,
+                                    init_std=config.policy_init_std)
     return cls(config, ac)
 
   @property

@@ -52,7 +52,8 @@ class PPO:
     ac = networks.make_actor_critic(action_size, config.policy_hidden,
                                     config.value_hidden, config.activation,
                                     config.policy_std, config.action_squash,
-                                    config.policy_out_scale, config.policy_min_std)
+                                    config.policy_out_scale, config.policy_min_std,
+                                    config.policy_init_std)
     return cls(config, env, ac)
 
   @property

@@ -38,6 +38,9 @@ class PPOConfig:
   """How the policy's std is parametrised: ``networks.STD_MODES``."""
   policy_min_std: float = networks.MIN_STD
   """The policy std's floor (``networks.GaussianPolicy.min_std``)."""
+  policy_init_std: float | None = None
+  """The policy's starting std (``networks.GaussianPolicy.init_std``; None: softplus(0) +
+  the floor, or the vector's ``init_log_std``)."""
   action_squash: str = "clip"
   """How a Gaussian sample becomes an env action: "clip" to [-1, 1], or "tanh" (brax's,
   with the tanh log-det-Jacobian in the entropy): ``networks.SQUASHES``."""
@@ -87,6 +90,7 @@ class PPOConfig:
       raise ValueError(f"policy_out_scale must be > 0, got {self.policy_out_scale}")
     networks.check_std_mode(self.policy_std, "policy_std")
     networks.check_min_std(self.policy_min_std, "policy_min_std")
+    networks.check_init_std(self.policy_init_std, self.policy_min_std, "policy_init_std")
     networks.check_squash(self.action_squash)
     for name in ("num_envs", "unroll_length", "num_unrolls", "num_minibatches",
                  "num_epochs"):
