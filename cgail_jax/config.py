@@ -59,9 +59,9 @@ class RunConfig:
   vector std is clamped at it), a lower bound on the policy's entropy, which deterministic
   demos otherwise pull down (results/policy_min_std/README.md)."""
   policy_init_std: float | None = None
-  """The policy's std at the start (default: softplus(0) + the floor, 0.69 at the recipes'
-  floor, so a larger --policy-min-std also raises the start: 0.89 at 0.2; a vector std's
-  recipe start otherwise). Must lie above the floor."""
+  """The policy's std at the start, above the floor (default: the recipes' softplus std
+  starts at softplus(0) + the floor, 0.69 at their 1e-3, so a larger --policy-min-std also
+  raises the start: 0.89 at 0.2; this keeps the two apart)."""
   disc_learning_rate: float = 3e-4
   disc_updates: int = 8
   """Discriminator minibatch steps per training iteration, each on a fresh expert batch."""
