@@ -205,6 +205,7 @@ def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
     (lambda t: None, dict(env="humanoidx"), "unknown task 'humanoidx'"),
     (lambda t: None, dict(deadline_seconds=0.0), "--deadline-seconds must be > 0"),
     (lambda t: None, dict(policy_min_std=1.5), "--policy-min-std must be in (0, 1)"),
+    (lambda t: None, dict(policy_init_std=5e-4), "--policy-init-std must be a number above"),
 ])
 def test_user_errors_stop_before_running(capsys, tmp_path, setup, overrides, message):
   setup(tmp_path)
