@@ -65,10 +65,9 @@ def test_init_std_sets_the_start_and_leaves_the_floor(mode):
 
   def start_std(policy):
     params = policy.init(jax.random.PRNGKey(1), obs)
-    zero = jax.tree.map(jnp.zeros_like, params)  # a zero head output (softplus mode)
-    if mode == "vector":
-      zero = params  # the vector is a parameter: its initial value is the start
-    return np.exp(np.asarray(policy.apply(zero, obs)[1])), params
+    # softplus: a zero head output; vector: the parameter's initial value is the start
+    start = params if mode == "vector" else jax.tree.map(jnp.zeros_like, params)
+    return np.exp(np.asarray(policy.apply(start, obs)[1])), params
 
   # Default: the start moves with the floor (softplus(0) + floor; the vector's init_log_std).
   std, _ = start_std(networks.GaussianPolicy(3, (8,), std_mode=mode, min_std=0.2))
