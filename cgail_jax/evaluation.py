@@ -17,13 +17,15 @@ PolicyFn = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
 
 
 def gaussian_policy_fn(actor_critic, policy_params, obs_stats,
-                       deterministic: bool = True) -> PolicyFn:
+                       deterministic: bool = True, obs_clip: float | None = 10.0) -> PolicyFn:
   """The env action of a trained Gaussian policy (of its mean when ``deterministic``),
-  squashed as ``actor_critic.policy.action_squash`` says: clip(mean) or tanh(mean)."""
+  squashed as ``actor_critic.policy.action_squash`` says: clip(mean) or tanh(mean).
+  ``obs_clip``: the normalised observations' clip, the ``PPOConfig.obs_clip`` it trained
+  with."""
 
   def policy_fn(obs, key):
     raw, _ = acting.policy_step(actor_critic, policy_params, obs_stats, obs, key,
-                                deterministic)
+                                deterministic, obs_clip)
     return networks.env_action(raw, actor_critic.policy.action_squash)
 
   return policy_fn

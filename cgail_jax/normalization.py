@@ -28,6 +28,8 @@ class RunningStats:
     m2 = self.var * self.count + b_var * n + delta**2 * self.count * n / total
     return RunningStats(mean, m2 / total, total)
 
-  def normalize(self, x, clip: float = 10.0):
-    """(x - mean) / std, clipped to [-clip, clip]; x float32 [..., D]."""
-    return jnp.clip((x - self.mean) / jnp.sqrt(self.var + 1e-8), -clip, clip)
+  def normalize(self, x, clip: float | None = 10.0):
+    """(x - mean) / std, clipped to [-clip, clip] (None: not clipped, as brax's PPO);
+    x float32 [..., D]."""
+    z = (x - self.mean) / jnp.sqrt(self.var + 1e-8)
+    return z if clip is None else jnp.clip(z, -clip, clip)

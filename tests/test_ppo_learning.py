@@ -122,3 +122,44 @@ def test_new_ppo_switches_are_validated():
     PPOConfig(advantage_estimator="vtrace").validate()
   with pytest.raises(ValueError, match="adam_eps must be > 0"):
     PPOConfig(adam_eps=0.0).validate()
+
+
+def test_obs_clip_none_normalises_as_brax_and_the_default_still_clips_at_10():
+  from brax.training.acme import running_statistics, specs
+
+  from cgail_jax.normalization import RunningStats
+  rng = np.random.default_rng(0)
+  batches = [rng.normal(1.0, 2.0, size=(40, 3)).astype(np.float32) for _ in range(3)]
+  ours = RunningStats.create(3)
+  theirs = running_statistics.init_state(specs.Array((3,), jnp.dtype("float32")))
+  for b in batches:
+    ours, theirs = ours.update(jnp.asarray(b)), running_statistics.update(theirs, jnp.asarray(b))
+  x = jnp.asarray([[1.0, -40.0, 60.0], [0.5, 2.0, 3.0]])  # the first row lies beyond 10 std
+  np.testing.assert_allclose(ours.normalize(x, None), running_statistics.normalize(x, theirs),
+                             rtol=1e-5, atol=1e-6)
+  expected = jnp.clip((x - ours.mean) / jnp.sqrt(ours.var + 1e-8), -10.0, 10.0)
+  np.testing.assert_array_equal(ours.normalize(x), expected)
+  assert float(jnp.max(jnp.abs(ours.normalize(x)))) == 10.0
+  assert float(jnp.max(jnp.abs(ours.normalize(x, None)))) > 15.0
+
+
+def test_obs_clip_reaches_the_rollout_policy_and_evaluation():
+  raw = PointMass()
+  ac = PPO.create(CONFIG, None, raw.action_size).actor_critic
+  params = ac.init(jax.random.PRNGKey(0), raw.observation_size)["policy"]
+  from cgail_jax.normalization import RunningStats
+  stats = RunningStats(jnp.zeros(2), jnp.full(2, 1e-2), jnp.asarray(100.0))
+  obs = jnp.asarray([[3.0, -2.0], [0.01, 0.02]])  # row 0: 30 and -20 std
+  act = lambda clip: evaluation.gaussian_policy_fn(ac, params, stats, obs_clip=clip)(obs, None)
+  np.testing.assert_array_equal(act(10.0), evaluation.gaussian_policy_fn(ac, params, stats)(
+      obs, None))
+  assert float(jnp.max(jnp.abs(act(None)[0] - act(10.0)[0]))) > 1e-4
+  np.testing.assert_allclose(act(None)[1], act(10.0)[1], rtol=1e-6)
+
+
+def test_obs_clip_is_validated():
+  assert PPOConfig().obs_clip == 10.0
+  PPOConfig(obs_clip=None).validate()
+  for bad in (0.0, -1.0):
+    with pytest.raises(ValueError, match="obs_clip must be None or > 0"):
+      PPOConfig(obs_clip=bad).validate()

@@ -13,14 +13,15 @@ from cgail_jax.ppo.types import Transition
 
 
 def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
-                deterministic: bool = False):
+                deterministic: bool = False, obs_clip: float | None = 10.0):
   """Actions for raw observations float32 [B, obs_size].
 
   Returns (raw_action, log_prob): float32 [B, act_size] and [B], the Gaussian sample
   (before ``networks.env_action``) and its Gaussian log-density. With ``deterministic``
-  the raw action is the mean.
+  the raw action is the mean. ``obs_clip``: ``RunningStats.normalize``'s clip.
   """
-  mean, log_std = actor_critic.policy.apply(policy_params, obs_stats.normalize(obs))
+  mean, log_std = actor_critic.policy.apply(policy_params,
+                                            obs_stats.normalize(obs, obs_clip))
   raw = mean if deterministic else networks.sample_action(key, mean, log_std)
   return raw, networks.gaussian_log_prob(mean, log_std, raw)
 
@@ -32,15 +33,18 @@ class EpisodeStats(NamedTuple):
   count: jnp.ndarray        # float32 [], how many finished
 
 
-def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int):
-  """Steps the batched ``env`` ``length`` times with the stochastic policy.
+def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int,
+           obs_clip: float | None = 10.0):
+  """Steps the batched ``env`` ``length`` times with the stochastic policy (``obs_clip``
+  as ``policy_step``'s).
 
   Returns (env_state, Transition with leaves [length, B, ...], EpisodeStats).
   """
 
   def step(carry, step_key):
     state = carry
-    raw, log_prob = policy_step(actor_critic, policy_params, obs_stats, state.obs, step_key)
+    raw, log_prob = policy_step(actor_critic, policy_params, obs_stats, state.obs, step_key,
+                                obs_clip=obs_clip)
     action = networks.env_action(raw, actor_critic.policy.action_squash)
     next_state = env.step(state, action)
     truncation = next_state.info["truncation"]

@@ -81,7 +81,7 @@ class PPO:
     length = cfg.num_unrolls * cfg.unroll_length
     env_state, traj, stats = acting.unroll(
         self.env, self.actor_critic, state.params["policy"], state.obs_stats,
-        state.env_state, key, length)
+        state.env_state, key, length, cfg.obs_clip)
     traj = jax.tree.map(
         lambda x: x.reshape((cfg.num_unrolls, cfg.unroll_length) + x.shape[1:]), traj)
     state = state.replace(env_state=env_state,
@@ -91,7 +91,8 @@ class PPO:
   def advantages(self, params, obs_stats, traj: Transition, rewards, hparams):
     """GAE within each segment; traj leaves [U, T, ...], rewards [U, T, ...] (time on
     axis 1: [U, T, B] for a rollout, [N, T] for a minibatch of segments)."""
-    value = lambda o: self.actor_critic.value.apply(params["value"], obs_stats.normalize(o))
+    value = lambda o: self.actor_critic.value.apply(
+        params["value"], obs_stats.normalize(o, self.config.obs_clip))
     swap = lambda x: jnp.swapaxes(x, 0, 1)  # scan over T
     done = jnp.maximum(traj.termination, traj.truncation)
     mask = swap(1.0 - traj.truncation) if self.config.truncation == "mask" else None
@@ -113,7 +114,7 @@ class PPO:
     cfg = self.config
     obs_stats = (state.obs_stats.update(traj.obs) if cfg.normalize_observations
                  else state.obs_stats)
-    fixed = {"obs": obs_stats.normalize(traj.obs), "raw_action": traj.raw_action,
+    fixed = {"obs": obs_stats.normalize(traj.obs, cfg.obs_clip), "raw_action": traj.raw_action,
              "old_log_prob": traj.log_prob}
     if term_data is not None:
       fixed["term_data"] = term_data

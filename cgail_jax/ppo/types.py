@@ -65,6 +65,11 @@ class PPOConfig:
   brax's PPO: 1.0, LeCun uniform)."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
+  obs_clip: float | None = 10.0
+  """Normalised observations are clipped to [-obs_clip, obs_clip] wherever PPO reads them
+  (rollout, value targets, update; ``evaluation.gaussian_policy_fn`` takes it too); None:
+  not clipped, as brax's PPO. Expert files do not record it: BC, the adversarial trainers
+  and ``experts.load`` normalise with the default."""
 
   @property
   def steps_per_iteration(self) -> int:
@@ -86,6 +91,8 @@ class PPOConfig:
                        f", got {self.advantage_estimator!r}")
     if not self.adam_eps > 0:
       raise ValueError(f"adam_eps must be > 0, got {self.adam_eps}")
+    if self.obs_clip is not None and not self.obs_clip > 0:
+      raise ValueError(f"obs_clip must be None or > 0, got {self.obs_clip}")
     if not self.policy_out_scale > 0:
       raise ValueError(f"policy_out_scale must be > 0, got {self.policy_out_scale}")
     networks.check_std_mode(self.policy_std, "policy_std")
