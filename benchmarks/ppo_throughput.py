@@ -43,7 +43,9 @@ class Args:
   for every minibatch as brax does; default: once per iteration), +trunc-mask (brax's
   time-limit handling; default: bootstrap), +adam-eps8 (Adam eps 1e-8, brax's; default
   1e-5), +lookahead (brax's policy advantages; default: GAE), +init1 (the policy's output
-  layer initialised LeCun uniform, brax's; default: scale 0.01), e.g. softplus+tanh+epoch-gae."""
+  layer initialised LeCun uniform, brax's; default: scale 0.01), +no-obs-clip (normalised
+  observations not clipped, brax's; default: clipped to [-10, 10]), e.g.
+  softplus+tanh+epoch-gae."""
   skip_brax: bool = False
   seed: int = 0
   """Ours: init key seed, training key seed + 1; brax's trainer: seed + 1 (0: the keys of
@@ -75,6 +77,7 @@ VARIANT_OPTIONS = {
     "adam-eps8": {"adam_eps": 1e-8},
     "lookahead": {"advantage_estimator": "lookahead"},
     "init1": {"policy_out_scale": 1.0},
+    "no-obs-clip": {"obs_clip": None},
 }
 # What a variant does not name is PPOConfig's default, not the task recipe's.
 VARIANT_DEFAULTS = {name: getattr(PPOConfig(), name)
@@ -108,7 +111,8 @@ def ours(args: Args, variant: str) -> dict:
   chunk = jax.jit(scan_steps(ppo.train_step, iters))
   eval_fn = jax.jit(lambda s, k: evaluation.evaluate(
       raw_env, evaluation.gaussian_policy_fn(ppo.actor_critic, s.params["policy"],
-                                             s.obs_stats), k, args.eval_episodes)[0])
+                                             s.obs_stats, obs_clip=config.obs_clip),
+      k, args.eval_episodes)[0])
   start = time.perf_counter()
   state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(args.seed),
                                                     envs.task_spec(args.task).observation_size)
