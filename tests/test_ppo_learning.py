@@ -157,6 +157,108 @@ def test_obs_clip_reaches_the_rollout_policy_and_evaluation():
   np.testing.assert_allclose(act(None)[1], act(10.0)[1], rtol=1e-6)
 
 
+def _brax_variant_learn_case(obs_clip):
+  """One ``learn`` of the brax variant (one minibatch of all segments, 2 epochs, no entropy
+  cost, so the minibatch order and the entropy noise drop out) and the same update built
+  from brax 0.14's own pieces: ``running_statistics.update``, ``compute_ppo_loss`` and
+  ``optax.adam``. The rollout has terminations, time limits and, at one step, an
+  observation 40 std from the running mean. Returns (our params, brax's in our layout)."""
+  import optax
+  from brax.training import types as brax_types
+  from brax.training.acme import running_statistics, specs
+  from brax.training.agents.ppo import losses as brax_losses
+  from brax.training.agents.ppo import networks as brax_networks
+
+  from cgail_jax import networks
+  from cgail_jax.normalization import RunningStats
+  from cgail_jax.ppo import TrainState, Transition
+  U, T, B, OBS, ACT = 2, 4, 3, 3, 2
+  cfg = PPOConfig(num_envs=B, unroll_length=T, num_unrolls=U, num_minibatches=1,
+                  num_epochs=2, policy_hidden=(8, 8), value_hidden=(16, 16),
+                  policy_std="softplus", action_squash="tanh", advantages_per_minibatch=True,
+                  truncation="mask", advantage_estimator="lookahead", adam_eps=1e-8,
+                  policy_out_scale=1.0, obs_clip=obs_clip)
+  ppo = PPO.create(cfg, None, ACT)
+  bnet = brax_networks.make_ppo_networks(
+      OBS, ACT, preprocess_observations_fn=running_statistics.normalize,
+      policy_hidden_layer_sizes=(8, 8), value_hidden_layer_sizes=(16, 16))
+  k_pi, k_v = jax.random.split(jax.random.PRNGKey(0))
+  bparams = brax_losses.PPONetworkParams(policy=bnet.policy_network.init(k_pi),
+                                         value=bnet.value_network.init(k_v))
+  def ours_layout(p):  # brax's MLP names its layers hidden_i; ours, MLP_0/Dense_i
+    return {"params": {"MLP_0": {f"Dense_{i}": p["params"][f"hidden_{i}"]
+                                 for i in range(len(p["params"]))}}}
+  to_ours = lambda bp: {"policy": ours_layout(bp.policy), "value": ours_layout(bp.value)}
+
+  rng = np.random.default_rng(1)
+  f32 = lambda x: jnp.asarray(x, jnp.float32)
+  stream = rng.normal(size=(B, U * T + 1, OBS))  # each env's observations; after a done
+  stream[1, 5, 2] = 40.0                          # step, the next one is a reset's
+  final = rng.normal(size=(B, U * T, OBS))        # what a done step reached
+  term = np.zeros((B, U * T)); term[0, 2] = 1.0
+  trunc = np.zeros((B, U * T)); trunc[2, 5] = trunc[1, 7] = 1.0
+  done = np.maximum(term, trunc)
+  raw_action = rng.normal(size=(B, U * T, ACT))
+  old_log_prob = np.asarray(networks.gaussian_log_prob(f32(0.1), f32(-0.3), f32(raw_action)))
+  reward = rng.normal(size=(B, U * T))
+  next_obs = np.where(done[..., None] > 0, final, stream[:, 1:])
+  ours_traj = lambda x: f32(x).reshape((B, U, T) + x.shape[2:]).swapaxes(0, 1).swapaxes(1, 2)
+  traj = Transition(obs=ours_traj(stream[:, :-1]), raw_action=ours_traj(raw_action),
+                    action=jnp.tanh(ours_traj(raw_action)), log_prob=ours_traj(old_log_prob),
+                    reward=ours_traj(reward), next_obs=ours_traj(next_obs),
+                    termination=ours_traj(term), truncation=ours_traj(trunc))
+  # brax: rows are segments [B * U, T]; next_observation is after any reset
+  segs = lambda x: f32(x).reshape((B * U, T) + x.shape[2:])
+  data = brax_types.Transition(
+      observation=segs(stream[:, :-1]), action=jnp.tanh(segs(raw_action)),
+      reward=segs(reward), discount=segs(1.0 - done), next_observation=segs(stream[:, 1:]),
+      extras={"policy_extras": {"raw_action": segs(raw_action),
+                                "log_prob": segs(old_log_prob)
+                                - networks.tanh_log_det(segs(raw_action)),
+                                "distribution_params": jnp.zeros((B * U, T, 2 * ACT))},
+              "state_extras": {"truncation": segs(trunc)}})
+
+  prior = 1e4  # both start from statistics of 1e4 standard normal observations
+  ours_stats = RunningStats(jnp.zeros(OBS), jnp.ones(OBS), jnp.asarray(prior))
+  brax_stats = running_statistics.init_state(specs.Array((OBS,), jnp.dtype("float32")))
+  brax_stats = brax_stats.replace(count=brax_types.UInt64(hi=0, lo=int(prior)),
+                                  summed_variance=jnp.full(OBS, prior))
+  hp = PPOHParams(learning_rate=3e-4, entropy_cost=0.0, discount=0.97, reward_scale=10.0)
+  params = to_ours(bparams)
+  state = TrainState(params=params, opt_state=ppo.optimizer.init(params),
+                     obs_stats=ours_stats, env_state=None,
+                     env_steps=jnp.zeros(()), iteration=jnp.zeros((), jnp.int32))
+  state, _ = jax.jit(ppo.learn)(hp.as_arrays(), state, traj, traj.reward,
+                                jax.random.PRNGKey(2))
+
+  brax_stats = running_statistics.update(brax_stats, data.observation)
+  opt = optax.adam(3e-4)
+  opt_state = opt.init(bparams)
+  loss = lambda p: brax_losses.compute_ppo_loss(
+      p, brax_stats, data, jax.random.PRNGKey(3), bnet, entropy_cost=0.0, discounting=0.97,
+      reward_scaling=10.0, gae_lambda=0.95, clipping_epsilon=0.3, normalize_advantage=True,
+      vf_coefficient=0.5)[0]
+  for _ in range(2):
+    updates, opt_state = opt.update(jax.grad(loss)(bparams), opt_state)
+    bparams = optax.apply_updates(bparams, updates)
+  np.testing.assert_allclose(state.obs_stats.mean, brax_stats.mean, rtol=1e-5, atol=1e-6)
+  np.testing.assert_allclose(jnp.sqrt(state.obs_stats.var), brax_stats.std, rtol=1e-5)
+  return state.params, to_ours(bparams)
+
+
+def test_brax_variant_learn_with_obs_clip_none_is_brax_update():
+  """Every brax option plus ``obs_clip=None``: the update is brax's to float; with the
+  default clip the outlier step's normalised observation (37) is cut to 10 and the
+  parameters part from brax's."""
+  ours, brax = _brax_variant_learn_case(None)
+  jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6),
+               ours, brax)
+  clipped, brax = _brax_variant_learn_case(10.0)
+  diffs = jax.tree.leaves(jax.tree.map(lambda a, b: float(jnp.max(jnp.abs(a - b))),
+                                       clipped, brax))
+  assert max(diffs) > 1e-5, diffs
+
+
 def test_obs_clip_is_validated():
   assert PPOConfig().obs_clip == 10.0
   PPOConfig(obs_clip=None).validate()

@@ -61,3 +61,21 @@ def test_ppo_loss_finite_when_the_log_ratio_is_extreme():
   limit = losses.LOG_RATIO_LIMIT
   expected_kl = ((math.exp(-limit) - 1 + limit) + (math.exp(limit) - 1 - limit)) / 3
   np.testing.assert_allclose(m["ppo/approx_kl"], expected_kl, rtol=1e-5)
+
+
+def test_tanh_entropy_is_brax_normal_tanh_entropy_at_the_same_noise():
+  """brax's PPO entropy bonus: the Gaussian's entropy plus the tanh log-det-Jacobian at one
+  sample ``normal(key, loc.shape) * scale + loc`` (``NormalTanhDistribution.entropy``); ours
+  is that at the same noise, with the std softplus(x) + 0.001 as brax's."""
+  import jax
+  from brax.training import distribution
+
+  from cgail_jax import networks
+  logits = jax.random.normal(jax.random.PRNGKey(0), (5, 4, 6)) * 2.0  # [T, B, 2 * act]
+  key = jax.random.PRNGKey(1)
+  theirs = distribution.NormalTanhDistribution(event_size=3).entropy(logits, key)
+  mean, pre_std = jnp.split(logits, 2, axis=-1)
+  log_std = jnp.log(jax.nn.softplus(pre_std) + networks.MIN_STD)
+  noise = jax.random.normal(key, mean.shape)
+  ours = networks.policy_entropy(mean, log_std, noise, "tanh")
+  np.testing.assert_allclose(ours, theirs, rtol=1e-5, atol=1e-5)
