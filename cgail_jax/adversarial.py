@@ -100,7 +100,8 @@ class Adversarial:
     """log pi(action | obs) of env actions [N, act] (rollout or expert), float32 [N]: the
     same env-space density for both batches (``networks.env_log_prob``)."""
     policy = self.ppo.actor_critic.policy
-    mean, log_std = policy.apply(ppo_state.params["policy"], ppo_state.obs_stats.normalize(obs))
+    obs = ppo_state.obs_stats.normalize(obs, self.ppo.config.obs_clip)  # as PPO's rollout
+    mean, log_std = policy.apply(ppo_state.params["policy"], obs)
     return networks.env_log_prob(mean, log_std, action, policy.action_squash)
 
   def _batch(self, ppo_state, obs, action, next_obs, terminal) -> Batch:

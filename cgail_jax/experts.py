@@ -117,14 +117,20 @@ class Expert:
   obs_stats: RunningStats
   info: dict
 
+  @property
+  def obs_clip(self) -> float | None:
+    """The normalised observations' clip it trained with (``PPOConfig.obs_clip``; absent
+    from expert.json: written before it was an option, when every expert clipped at 10)."""
+    return self.info.get("obs_clip", 10.0)
+
   def policy_fn(self, deterministic: bool = True) -> evaluation.PolicyFn:
     return evaluation.gaussian_policy_fn(self.actor_critic, self.policy_params,
-                                         self.obs_stats, deterministic)
+                                         self.obs_stats, deterministic, self.obs_clip)
 
   def mean_action(self, obs):
     """The expert's action (its mean, squashed) for raw observations float32 [..., obs]."""
     policy = self.actor_critic.policy
-    mean, _ = policy.apply(self.policy_params, self.obs_stats.normalize(obs))
+    mean, _ = policy.apply(self.policy_params, self.obs_stats.normalize(obs, self.obs_clip))
     return networks.env_action(mean, policy.action_squash)
 
 
@@ -142,7 +148,7 @@ def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: Runn
   meta = dict(info, task=task, policy_hidden=list(config.policy_hidden),
               activation=config.activation, policy_std=config.policy_std,
               policy_min_std=config.policy_min_std, policy_init_std=config.policy_init_std,
-              action_squash=config.action_squash,
+              action_squash=config.action_squash, obs_clip=config.obs_clip,
               observation_size=int(obs_stats.mean.shape[0]))
   checkpoint.write_json(directory / EXPERT_JSON, meta)
 
@@ -167,6 +173,10 @@ def load(task: str, directory=None) -> Expert:
     networks.check_init_std(init_std, min_std, "policy_init_std")
   except ValueError as e:
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: {e}") from None
+  obs_clip = meta.get("obs_clip", 10.0)
+  if obs_clip is not None and not (isinstance(obs_clip, (int, float)) and obs_clip > 0):
+    raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: obs_clip must be null or "
+                                     f"a number > 0, got {obs_clip!r}")
   ac = networks.make_actor_critic(spec.action_size, meta["policy_hidden"],
                                   activation=meta["activation"],
                                   std_mode=meta.get("policy_std", "vector"),

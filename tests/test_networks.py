@@ -159,3 +159,30 @@ def test_expert_round_trip_keeps_its_init_std(tmp_path):
                      match=r"expert.json: policy_init_std must be a number above the std's "
                            r"floor 0.2, got 0.1"):
     experts.load("pointmass", tmp_path / "e")
+
+
+def test_expert_round_trip_keeps_its_obs_clip(tmp_path):
+  """An expert trained without the clip is queried without it; old files clip at 10."""
+  config = dataclasses.replace(experts.RECIPES["pointmass"].config, obs_clip=None)
+  ac = networks.make_actor_critic(2, config.policy_hidden, std_mode=config.policy_std)
+  params = ac.policy.init(jax.random.PRNGKey(3), jnp.zeros((1, 4)))
+  experts.save(tmp_path / "e", "pointmass", config, params, RunningStats.create(4), {})
+  obs = jnp.full((1, 4), 40.0)  # 40 std from the starting statistics' mean
+  unclipped = networks.env_action(ac.policy.apply(params, obs)[0], ac.policy.action_squash)
+  clipped = networks.env_action(ac.policy.apply(params, jnp.clip(obs, -10, 10))[0],
+                                ac.policy.action_squash)
+  assert not np.allclose(unclipped, clipped)
+  loaded = experts.load("pointmass", tmp_path / "e")
+  assert loaded.obs_clip is None
+  np.testing.assert_allclose(loaded.mean_action(obs), unclipped, rtol=1e-6)
+  np.testing.assert_allclose(loaded.policy_fn()(obs, None), unclipped, rtol=1e-6)
+  meta_path = tmp_path / "e" / experts.EXPERT_JSON
+  meta = json.loads(meta_path.read_text())
+  meta_path.write_text(json.dumps({k: v for k, v in meta.items() if k != "obs_clip"}))
+  assert experts.load("pointmass", tmp_path / "e").obs_clip == 10.0
+  np.testing.assert_allclose(experts.load("pointmass", tmp_path / "e").mean_action(obs),
+                             clipped, rtol=1e-6)
+  meta_path.write_text(json.dumps({**meta, "obs_clip": -1}))
+  with pytest.raises(experts.checkpoint.CheckpointError,
+                     match=r"expert.json: obs_clip must be null or a number > 0, got -1"):
+    experts.load("pointmass", tmp_path / "e")

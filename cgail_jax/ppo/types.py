@@ -67,9 +67,9 @@ class PPOConfig:
   normalize_observations: bool = True
   obs_clip: float | None = 10.0
   """Normalised observations are clipped to [-obs_clip, obs_clip] wherever PPO reads them
-  (rollout, value targets, update; ``evaluation.gaussian_policy_fn`` takes it too); None:
-  not clipped, as brax's PPO. Expert files do not record it: BC, the adversarial trainers
-  and ``experts.load`` normalise with the default."""
+  (rollout, value targets, update, AIRL's log pi; ``evaluation.gaussian_policy_fn`` takes it
+  too); None: not clipped, as brax's PPO. Expert files record it and ``experts.Expert``
+  uses it; BC and the discriminator normalise their own inputs with the default."""
 
   @property
   def steps_per_iteration(self) -> int:
