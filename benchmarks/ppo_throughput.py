@@ -117,25 +117,33 @@ def ours(args: Args, variant: str) -> dict:
   state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(args.seed),
                                                     envs.task_spec(args.task).observation_size)
   key = jax.random.PRNGKey(args.seed + 1)
-  train_s, curve, first_chunk_s = 0.0, [], None
+  train_s, curve, ends = 0.0, [], []
   for c in range(args.chunks):
     key, k = jax.random.split(key)
     t0 = time.perf_counter()
     state, _ = jax.block_until_ready(chunk(hp, state, k))
-    dt = time.perf_counter() - t0
-    if c == 0:
-      first_chunk_s = dt  # includes compilation
-    else:
-      train_s += dt
+    if c > 0:
+      train_s += time.perf_counter() - t0
     returns = np.asarray(eval_fn(state, jax.random.PRNGKey(100 + c)))
+    ends.append(time.perf_counter())  # the chunk and its evaluation done
     curve.append((float(state.env_steps), float(returns.mean())))
     print(f"ours ({variant}): {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
   steps_after_first = (args.chunks - 1) * iters * config.steps_per_iteration
   return {"steps": float(state.env_steps), "wall_s": time.perf_counter() - start,
-          "first_chunk_s": first_chunk_s,
-          "steps_per_s": steps_after_first / train_s if train_s else float("nan"),
+          "first_chunk_s": ends[0] - start,
+          "steps_per_s": steady_rate(curve, ends),
+          "train_only_steps_per_s": steps_after_first / train_s if train_s else float("nan"),
           "final_return": curve[-1][1], "curve": curve,
           "batch": f"{config.num_envs} envs x {config.unroll_length} x {config.num_unrolls}"}
+
+
+def steady_rate(curve, ends) -> float:
+  """Env steps per second from the end of the first chunk's evaluation to the end of the
+  last one: chunks 2..N with their evaluations, the same span for ours and brax's (brax's
+  trainer evaluates inside its loop, so its chunks cannot be timed without them)."""
+  if len(curve) < 2:
+    return float("nan")
+  return (curve[-1][0] - curve[0][0]) / (ends[-1] - ends[0])
 
 
 def brax_ppo(args: Args) -> dict:
@@ -162,10 +170,11 @@ def brax_ppo(args: Args) -> dict:
                    num_updates_per_batch=4, discounting=0.97, learning_rate=3e-4,
                    entropy_cost=1e-2, num_envs=args.num_envs, batch_size=batch_size,
                    seed=args.seed + 1, deterministic_eval=True, progress_fn=progress)
-  steps_after_first = curve[-1][0] - curve[0][0]
+  # curve[0] is brax's evaluation before training; curve[1] ends its first training chunk
+  # (compilation included), as ours' first.
   return {"steps": curve[-1][0], "wall_s": times[-1] - times[0],
-          "first_chunk_s": times[1] - times[0],
-          "steps_per_s": steps_after_first / (times[-1] - times[1]),
+          "first_chunk_s": times[2] - times[0],
+          "steps_per_s": steady_rate(curve[1:], times[2:]),
           "final_return": curve[-1][1], "curve": curve}
 
 
@@ -190,14 +199,16 @@ def main(args: Args) -> None:
                    f"{r['steps_per_s'] / raw_sps:.2f}x", f"{r['steps']:.3g}",
                    f"{r['wall_s']:.0f}", f"{r['final_return']:.0f}"])
   table = common.markdown_table(
-      ["what", "env steps/s (after first chunk)", "vs raw", "steps", "wall s", "return"],
+      ["what", "env steps/s (chunks 2-N, evaluations included)", "vs raw", "steps",
+       "wall s (all of it)", "return"],
       rows)
   if "brax" in result:
     table += "\n"
     for variant in args.variants:
       ours_r, brax_r = result[f"ours-{variant}"], result["brax"]
-      table += (f"\nours ({variant}) / brax: training steps/s "
-                f"{ours_r['steps_per_s'] / brax_r['steps_per_s']:.2f}x, final return "
+      table += (f"\nours ({variant}) / brax: steps/s "
+                f"{ours_r['steps_per_s'] / brax_r['steps_per_s']:.2f}x, wall "
+                f"{brax_r['wall_s'] / ours_r['wall_s']:.2f}x, final return "
                 f"{ours_r['final_return']:.0f} vs {brax_r['final_return']:.0f}")
   print(table)
   if args.save:
