@@ -117,7 +117,7 @@ def ours(args: Args, variant: str) -> dict:
   state = jax.jit(ppo.init, static_argnums=1)(jax.random.PRNGKey(args.seed),
                                                     envs.task_spec(args.task).observation_size)
   key = jax.random.PRNGKey(args.seed + 1)
-  train_s, curve, ends = 0.0, [], []
+  train_s, curve, ends, spread = 0.0, [], [], []
   for c in range(args.chunks):
     key, k = jax.random.split(key)
     t0 = time.perf_counter()
@@ -127,13 +127,14 @@ def ours(args: Args, variant: str) -> dict:
     returns = np.asarray(eval_fn(state, jax.random.PRNGKey(100 + c)))
     ends.append(time.perf_counter())  # the chunk and its evaluation done
     curve.append((float(state.env_steps), float(returns.mean())))
+    spread.append(float(returns.std()))
     print(f"ours ({variant}): {curve[-1][0]:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
   steps_after_first = (args.chunks - 1) * iters * config.steps_per_iteration
   return {"steps": float(state.env_steps), "wall_s": time.perf_counter() - start,
           "first_chunk_s": ends[0] - start,
           "steps_per_s": steady_rate(curve, ends),
           "train_only_steps_per_s": steps_after_first / train_s if train_s else float("nan"),
-          "final_return": curve[-1][1], "curve": curve,
+          "final_return": curve[-1][1], "final_return_std": spread[-1], "curve": curve,
           "batch": f"{config.num_envs} envs x {config.unroll_length} x {config.num_unrolls}"}
 
 
@@ -157,11 +158,12 @@ def brax_ppo(args: Args) -> dict:
   # num_envs x num_unrolls: the same number of env steps per update at any --num-envs.
   ours_cfg = experts.RECIPES[args.task].config
   batch_size = args.num_envs * ours_cfg.num_unrolls // ours_cfg.num_minibatches
-  times, curve = [time.perf_counter()], []
+  times, curve, spread = [time.perf_counter()], [], []
 
   def progress(step, metrics):
     times.append(time.perf_counter())
     curve.append((float(step), float(metrics["eval/episode_reward"])))
+    spread.append(float(metrics.get("eval/episode_reward_std", float("nan"))))
     print(f"brax: {step:.3g} steps, return {curve[-1][1]:.1f}", flush=True)
 
   brax_train.train(environment=env, num_timesteps=args.total_steps, num_evals=args.chunks + 1,
@@ -175,7 +177,7 @@ def brax_ppo(args: Args) -> dict:
   return {"steps": curve[-1][0], "wall_s": times[-1] - times[0],
           "first_chunk_s": times[2] - times[0],
           "steps_per_s": steady_rate(curve[1:], times[2:]),
-          "final_return": curve[-1][1], "curve": curve}
+          "final_return": curve[-1][1], "final_return_std": spread[-1], "curve": curve}
 
 
 def main(args: Args) -> None:
@@ -197,10 +199,11 @@ def main(args: Args) -> None:
       label = f"ours PPO ({name[5:]})" if name.startswith("ours-") else "brax PPO"
       rows.append([label, f"{r['steps_per_s']:,.0f}",
                    f"{r['steps_per_s'] / raw_sps:.2f}x", f"{r['steps']:.3g}",
-                   f"{r['wall_s']:.0f}", f"{r['final_return']:.0f}"])
+                   f"{r['wall_s']:.0f}",
+                   f"{r['final_return']:.0f} ± {r.get('final_return_std', float('nan')):.0f}"])
   table = common.markdown_table(
       ["what", "env steps/s (chunks 2-N, evaluations included)", "vs raw", "steps",
-       "wall s (all of it)", "return"],
+       "wall s (all of it)", "return (mean ± std over the episodes)"],
       rows)
   if "brax" in result:
     table += "\n"
