@@ -1,6 +1,10 @@
 """MJX Ant at 4096 envs: raw rollout steps/s, our PPO's training steps/s and return,
 and brax's PPO at the same batch shape and step budget, in one run on one device.
 
+Both PPOs' steps/s are timed over the same span, from the end of the first chunk's
+evaluation (so compilation is out) to the end of the last: chunks 2..N with their
+evaluations, which brax's trainer runs inside its loop. Wall time is the whole run.
+
 brax 0.14's trainer calls ``jax.device_put_replicated`` (removed in jax 0.11); this script
 shims it locally for one device, as the GPU machine's notes describe.
 
