@@ -237,6 +237,18 @@ def test_action_squash_is_validated_and_carried():
     variant_config(PPOConfig(), "vector+sigmoid")
   with pytest.raises(SystemExit, match="exclude each other"):
     variant_config(PPOConfig(), "softplus+epoch-gae+mb-gae")
+  assert variant_config(PPOConfig(), "softplus+no-obs-clip").obs_clip is None
+  assert variant_config(PPOConfig(), "softplus").obs_clip == 10.0
+
+
+def test_ppo_benchmark_times_both_from_the_first_chunks_evaluation_to_the_last():
+  """steady_rate: the steps after the first point over the time after it, so the first
+  chunk (compilation) is out for ours and brax's alike."""
+  sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+  from ppo_throughput import steady_rate
+  curve = [(100.0, 0.0), (300.0, 0.0), (500.0, 0.0)]
+  assert steady_rate(curve, [50.0, 52.0, 54.0]) == pytest.approx(100.0)
+  assert np.isnan(steady_rate(curve[:1], [50.0]))
 
 
 # --- BC, the expert density, experts ---------------------------------------------------------
