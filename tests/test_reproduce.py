@@ -496,3 +496,23 @@ def test_merge_script_reports_errors_in_one_line(tmp_path, capsys):
   assert cli.guarded(lambda: script.main(args)) == 2
   assert capsys.readouterr().err == (
       f"error: {into}: already holds program 'bc' (pass --force to replace it)\n")
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["100", "OUT", "ant"], "error: 'ant' is not TASK:METHOD[,METHOD...]"),
+    (["100", "OUT", ":airl"], "error: ':airl' is not TASK:METHOD[,METHOD...]"),
+    (["100", "OUT", "ant:airl", "ant:airl"], "error: 'ant:airl' given twice"),
+    (["0", "OUT", "ant:airl"], "error: SECONDS must be a positive integer, got '0'"),
+    (["100", "OUT", "ant:airl", "--", "--results", "x"],
+     "error: --results: the specs and OUT set it; drop it from the flags"),
+    (["100", "OUT", "ant:airl", "--", "--methods=bc"],
+     "error: --methods=bc: the specs and OUT set it; drop it from the flags"),
+])
+def test_reproduce_programs_refuses_bad_arguments_before_it_starts(tmp_path, argv, message):
+  """experiments/reproduce_programs.sh: one error line, exit 2, no OUT folder made."""
+  argv = [str(tmp_path / "out") if a == "OUT" else a for a in argv]
+  proc = subprocess.run(["bash", str(ROOT / "experiments" / "reproduce_programs.sh"), *argv],
+                        capture_output=True, text=True, cwd=tmp_path, timeout=30)
+  assert proc.returncode == 2
+  assert proc.stderr.strip().splitlines() == [message]
+  assert not (tmp_path / "out").exists()
