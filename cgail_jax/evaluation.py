@@ -10,6 +10,7 @@ from brax.envs.wrappers import training as brax_training
 
 from cgail_jax import networks
 from cgail_jax.envs import EPISODE_LENGTH
+from cgail_jax.normalization import OBS_CLIP
 from cgail_jax.ppo import acting
 
 # policy_fn(obs float32 [B, obs_size], key) -> env action float32 [B, act_size] in [-1, 1]
@@ -17,7 +18,7 @@ PolicyFn = Callable[[jnp.ndarray, jnp.ndarray], jnp.ndarray]
 
 
 def gaussian_policy_fn(actor_critic, policy_params, obs_stats,
-                       deterministic: bool = True, obs_clip: float | None = 10.0) -> PolicyFn:
+                       deterministic: bool = True, obs_clip: float | None = OBS_CLIP) -> PolicyFn:
   """The env action of a trained Gaussian policy (of its mean when ``deterministic``),
   squashed as ``actor_critic.policy.action_squash`` says: clip(mean) or tanh(mean).
   ``obs_clip``: the normalised observations' clip, the ``PPOConfig.obs_clip`` it trained

@@ -17,7 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from cgail_jax import checkpoint, envs, evaluation, networks
-from cgail_jax.normalization import RunningStats
+from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo import PPOConfig, PPOHParams
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -121,7 +121,7 @@ class Expert:
   def obs_clip(self) -> float | None:
     """The normalised observations' clip it trained with (``PPOConfig.obs_clip``; absent
     from expert.json: written before it was an option, when every expert clipped at 10)."""
-    return self.info.get("obs_clip", 10.0)
+    return self.info.get("obs_clip", OBS_CLIP)
 
   def policy_fn(self, deterministic: bool = True) -> evaluation.PolicyFn:
     return evaluation.gaussian_policy_fn(self.actor_critic, self.policy_params,
@@ -173,7 +173,7 @@ def load(task: str, directory=None) -> Expert:
     networks.check_init_std(init_std, min_std, "policy_init_std")
   except ValueError as e:
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: {e}") from None
-  obs_clip = meta.get("obs_clip", 10.0)
+  obs_clip = meta.get("obs_clip", OBS_CLIP)
   if obs_clip is not None and not (isinstance(obs_clip, (int, float)) and obs_clip > 0):
     raise checkpoint.CheckpointError(f"{directory / EXPERT_JSON}: obs_clip must be null or "
                                      f"a number > 0, got {obs_clip!r}")

@@ -5,6 +5,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 from flax import struct
 
+OBS_CLIP = 10.0  # normalised observations' default clip, +-10 std (brax's PPO: none)
+
 
 @struct.dataclass
 class RunningStats:
@@ -28,7 +30,7 @@ class RunningStats:
     m2 = self.var * self.count + b_var * n + delta**2 * self.count * n / total
     return RunningStats(mean, m2 / total, total)
 
-  def normalize(self, x, clip: float | None = 10.0):
+  def normalize(self, x, clip: float | None = OBS_CLIP):
     """(x - mean) / std, clipped to [-clip, clip] (None: not clipped, as brax's PPO);
     x float32 [..., D]."""
     z = (x - self.mean) / jnp.sqrt(self.var + 1e-8)

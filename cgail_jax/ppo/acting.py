@@ -8,12 +8,12 @@ import jax
 import jax.numpy as jnp
 
 from cgail_jax import networks
-from cgail_jax.normalization import RunningStats
+from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo.types import Transition
 
 
 def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
-                deterministic: bool = False, obs_clip: float | None = 10.0):
+                deterministic: bool = False, obs_clip: float | None = OBS_CLIP):
   """Actions for raw observations float32 [B, obs_size].
 
   Returns (raw_action, log_prob): float32 [B, act_size] and [B], the Gaussian sample
@@ -34,7 +34,7 @@ class EpisodeStats(NamedTuple):
 
 
 def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int,
-           obs_clip: float | None = 10.0):
+           obs_clip: float | None = OBS_CLIP):
   """Steps the batched ``env`` ``length`` times with the stochastic policy (``obs_clip``
   as ``policy_step``'s).
 

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from cgail_jax import networks
-from cgail_jax.normalization import RunningStats
+from cgail_jax.normalization import OBS_CLIP, RunningStats
 
 
 TRUNCATIONS = ("bootstrap", "mask")
@@ -65,7 +65,7 @@ class PPOConfig:
   brax's PPO: 1.0, LeCun uniform)."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
-  obs_clip: float | None = 10.0
+  obs_clip: float | None = OBS_CLIP
   """Normalised observations are clipped to [-obs_clip, obs_clip] wherever PPO reads them
   (rollout, value targets, update, AIRL's log pi; ``evaluation.gaussian_policy_fn`` takes it
   too); None: not clipped, as brax's PPO. Expert files record it and ``experts.Expert``
