@@ -204,7 +204,7 @@ def main(args: Args) -> None:
       rows.append([label, f"{r['steps_per_s']:,.0f}",
                    f"{r['steps_per_s'] / raw_sps:.2f}x", f"{r['steps']:.3g}",
                    f"{r['wall_s']:.0f}",
-                   f"{r['final_return']:.0f} ± {r.get('final_return_std', float('nan')):.0f}"])
+                   f"{r['final_return']:.0f} ± {r['final_return_std']:.0f}"])
   table = common.markdown_table(
       ["what", "env steps/s (chunks 2-N, evaluations included)", "vs raw", "steps",
        "wall s (all of it)", "return (mean ± std over the episodes)"],
