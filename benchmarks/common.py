@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -30,6 +31,15 @@ def compile_timed(fn, *args):
   start = time.perf_counter()
   compiled = jax.jit(fn).lower(*args).compile()
   return compiled, time.perf_counter() - start
+
+
+def shim_device_put_replicated() -> None:
+  """Gives jax back ``device_put_replicated`` (removed in jax 0.11), which brax 0.14's
+  trainers call, for one device: a stacked copy per device, all on the first. Call it before
+  running a brax trainer."""
+  if not hasattr(jax, "device_put_replicated"):
+    jax.device_put_replicated = lambda x, devices: jax.tree.map(
+        lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
 
 
 def markdown_table(headers: list[str], rows: list[list]) -> str:

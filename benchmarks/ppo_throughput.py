@@ -5,8 +5,9 @@ Both PPOs' steps/s are timed over the same span, from the end of the first chunk
 evaluation (so compilation is out) to the end of the last: chunks 2..N with their
 evaluations, which brax's trainer runs inside its loop. Wall time is the whole run.
 
-brax 0.14's trainer calls ``jax.device_put_replicated`` (removed in jax 0.11); this script
-shims it locally for one device, as the GPU machine's notes describe.
+brax 0.14's trainer calls ``jax.device_put_replicated`` (removed in jax 0.11);
+``common.shim_device_put_replicated`` restores it for one device, as the GPU machine's notes
+describe.
 
   python benchmarks/ppo_throughput.py                      # GPU, 30M steps each
   python benchmarks/ppo_throughput.py --num-envs 8 --total-steps 2000 --skip-brax  # CPU smoke
@@ -20,7 +21,6 @@ import sys
 import time
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import tyro
 
@@ -152,9 +152,7 @@ def steady_rate(curve, ends) -> float:
 
 
 def brax_ppo(args: Args) -> dict:
-  if not hasattr(jax, "device_put_replicated"):  # removed in jax 0.11; one-device shim
-    jax.device_put_replicated = lambda x, devices: jax.tree.map(
-        lambda a: jax.device_put(jnp.stack([a] * len(devices)), devices[0]), x)
+  common.shim_device_put_replicated()
   from brax import envs as brax_envs
   from brax.training.agents.ppo import train as brax_train
   env = brax_envs.get_environment(args.task, backend="mjx")

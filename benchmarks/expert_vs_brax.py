@@ -1,0 +1,346 @@
+"""A shipped expert against brax's own PPO on the same task, batch shape and step budget.
+
+For ``--task T`` it reads ``data/experts/T/expert.json``, rebuilds the PPO sizes and scalars
+its run used (its recorded ``train_expert.py`` command, parsed by that script's own ``Args``
+and ``build``: the recipe with the command's overrides), then
+
+1. trains brax 0.14's PPO (``brax.training.agents.ppo.train``) on this project's task env
+   (``cgail_jax.envs.make(T)`` with the solver settings the expert trained under) at the
+   expert's ``num_envs``, with the recipe's learning rate, entropy cost, discount, reward
+   scaling, clip, GAE lambda, value cost, unroll length, minibatches and networks, epochs as
+   ``num_updates_per_batch`` and ``batch_size`` set so that one update takes as many env
+   steps as ours, for the steps of the expert's whole run, evaluated (deterministic, as
+   brax's ``deterministic_eval``) after every chunk of that run;
+2. re-evaluates the shipped expert with deterministic actions on fresh episodes, as many
+   as brax's evaluation runs;
+3. writes the table with ``common.save_results`` as ``expert_vs_brax_<task>``.
+
+brax's own choices (tanh-squashed Gaussian with a scalar std, per-minibatch advantages,
+truncation handling, Adam eps, initialisation) are kept: it is brax's PPO, not ours.
+
+  python benchmarks/expert_vs_brax.py --task hopper
+  python benchmarks/expert_vs_brax.py --task pointmass --total-steps 2560 --evals 2 \
+      --eval-episodes 4 --no-save                                   # CPU smoke, seconds
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+import tyro
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "experiments"))
+import common  # noqa: E402
+import train_expert  # noqa: E402
+
+from cgail_jax import checkpoint, cli, envs, evaluation, experts  # noqa: E402
+from cgail_jax.envs import solver as solver_lib  # noqa: E402
+
+
+@dataclasses.dataclass
+class Args:
+  task: str = "hopper"
+  """A task with a shipped expert (data/experts/<task>/expert.json)."""
+  expert_dir: Path | None = None
+  """The expert's directory (default data/experts/<task>)."""
+  total_steps: int | None = None
+  """brax's env steps (default: the expert's whole run, every chunk it trained)."""
+  evals: int | None = None
+  """brax's evaluations after training starts, evenly spaced (default: the expert run's
+  chunks in --total-steps, so they fall where its chunks ended); brax also evaluates at
+  step 0."""
+  eval_episodes: int = 64
+  """Episodes of each brax evaluation (brax's num_eval_envs) and of the expert's
+  re-evaluation."""
+  seed: int = 0
+  """brax's trainer seed; the expert's re-evaluation uses key 30_000 + seed."""
+  save: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpertRun:
+  """What a shipped expert's training run was, read back from its expert.json."""
+
+  task: str
+  directory: Path
+  info: dict            # expert.json
+  config: object        # PPOConfig of the run
+  hparams: object       # PPOHParams of the run
+  chunk_steps: int      # env steps per chunk
+  chunks: int           # chunks the run trained
+  selected_steps: int   # env steps of the chunk that became the expert
+
+  @property
+  def total_steps(self) -> int:
+    return self.chunks * self.chunk_steps
+
+  @property
+  def solver_settings(self):
+    recorded = self.info.get("solver_settings")
+    return "tuned" if recorded is None else solver_lib.SolverSettings(**recorded)
+
+
+def expert_run(task: str, directory: Path | None = None) -> ExpertRun:
+  """Parses ``directory/expert.json`` (default ``data/experts/<task>``); raises a user error
+  (UnknownTaskError, FileNotFoundError, CheckpointError) naming what is wrong."""
+  envs.task_spec(task)
+  directory = Path(directory) if directory is not None else experts.default_dir(task)
+  path = directory / experts.EXPERT_JSON
+  if not path.is_file():
+    raise FileNotFoundError(f"no expert for task {task!r}: {path} does not exist (train one "
+                            f"with experiments/train_expert.py --env {task} --save-expert "
+                            f"{directory})")
+  info = checkpoint.read_json(path)
+  if info.get("task") != task:
+    raise checkpoint.CheckpointError(f"{path}: expert is for task {info.get('task')!r}, "
+                                     f"not {task!r}")
+  argv = shlex.split(info.get("command", ""))[1:]
+  try:
+    args = tyro.cli(train_expert.Args, args=argv, console_outputs=False)
+  except SystemExit:
+    raise checkpoint.CheckpointError(f"{path}: its command {info.get('command')!r} is not "
+                                     "one train_expert.py parses") from None
+  if args.resume is not None or args.env != task:
+    raise checkpoint.CheckpointError(f"{path}: its command is a --resume or another task's; "
+                                     "the run's sizes cannot be read from it")
+  config, hparams, iters = train_expert.build(args)
+  recorded = {"policy_hidden": list(config.policy_hidden), "activation": config.activation,
+              "policy_std": config.policy_std, "action_squash": config.action_squash}
+  defaults = {"policy_std": "vector", "action_squash": "clip"}  # absent from older files
+  for name, value in recorded.items():
+    if info.get(name, defaults.get(name)) != value:
+      raise checkpoint.CheckpointError(
+          f"{path}: {name} is {info.get(name)!r}, but its command with today's recipe gives "
+          f"{value!r}: the recipe changed since the expert was trained")
+  chunk_steps = iters * config.steps_per_iteration
+  selected = int(info["env_steps"])
+  if selected % chunk_steps or not 0 < selected <= info["chunks"] * chunk_steps:
+    raise checkpoint.CheckpointError(f"{path}: env_steps {selected} is not a chunk end of a "
+                                     f"run of {info['chunks']} chunks of {chunk_steps} steps")
+  return ExpertRun(task, directory, info, config, hparams, chunk_steps, int(info["chunks"]),
+                   selected)
+
+
+def brax_settings(run: ExpertRun) -> dict:
+  """brax ``ppo.train`` keyword arguments (JSON-able) for the run's sizes and scalars.
+
+  brax's update batch is ``batch_size * num_minibatches`` sequences of ``unroll_length``
+  steps; ours is ``num_unrolls * num_envs`` of them, so both take the same env steps per
+  update, split into the same number of minibatches."""
+  config, hp = run.config, run.hparams
+  max_grad_norm = float(hp.max_grad_norm)
+  return {
+      "num_envs": config.num_envs, "unroll_length": config.unroll_length,
+      "batch_size": config.num_envs * config.num_unrolls // config.num_minibatches,
+      "num_minibatches": config.num_minibatches, "num_updates_per_batch": config.num_epochs,
+      "learning_rate": float(hp.learning_rate), "entropy_cost": float(hp.entropy_cost),
+      "discounting": float(hp.discount), "reward_scaling": float(hp.reward_scale),
+      "clipping_epsilon": float(hp.clip_eps), "gae_lambda": float(hp.gae_lambda),
+      "vf_loss_coefficient": float(hp.value_cost),
+      "max_grad_norm": None if math.isinf(max_grad_norm) else max_grad_norm,
+      "normalize_observations": config.normalize_observations,
+      "normalize_advantage": config.normalize_advantages,
+      "episode_length": envs.EPISODE_LENGTH, "action_repeat": 1,
+      "policy_hidden": list(config.policy_hidden), "value_hidden": list(config.value_hidden),
+      "activation": config.activation,
+  }
+
+
+def steps_per_update(settings: dict) -> int:
+  return settings["batch_size"] * settings["unroll_length"] * settings["num_minibatches"]
+
+
+def eval_steps(settings: dict, total_steps: int, evals: int) -> list[int]:
+  """The env steps at which brax's ``train`` evaluates (its own arithmetic): 0, then after
+  each of ``evals`` epochs of ceil(total / (evals * steps per update)) updates."""
+  per_epoch = math.ceil(total_steps / (evals * steps_per_update(settings)))
+  return [i * per_epoch * steps_per_update(settings) for i in range(evals + 1)]
+
+
+def train_brax(env, settings: dict, total_steps: int, evals: int, eval_episodes: int,
+               seed: int) -> dict:
+  """Runs brax's PPO on ``env`` (an unbatched brax Env); returns its evaluations
+  ``curve`` [(steps, mean, std, mean episode length)] with ``wall_s`` (the whole call,
+  compilation and evaluations included) and brax's own ``train_s`` and ``eval_s``."""
+  common.shim_device_put_replicated()
+  from brax.training.agents.ppo import networks as brax_networks
+  from brax.training.agents.ppo import train as brax_train
+  import flax.linen as nn
+  kwargs = dict(settings)
+  factory = functools.partial(
+      brax_networks.make_ppo_networks,
+      policy_hidden_layer_sizes=tuple(kwargs.pop("policy_hidden")),
+      value_hidden_layer_sizes=tuple(kwargs.pop("value_hidden")),
+      activation=getattr(nn, kwargs.pop("activation")))
+  curve, last = [], {}
+
+  def progress(step, metrics):
+    last.update(metrics)
+    curve.append((int(step), float(metrics["eval/episode_reward"]),
+                  float(metrics["eval/episode_reward_std"]),
+                  float(metrics["eval/avg_episode_length"])))
+    print(f"brax: {step:,} steps, return {curve[-1][1]:.1f} ± {curve[-1][2]:.1f}", flush=True)
+
+  start = time.perf_counter()
+  brax_train.train(environment=env, num_timesteps=total_steps, num_evals=evals + 1,
+                   num_eval_envs=eval_episodes, deterministic_eval=True, seed=seed,
+                   network_factory=factory, progress_fn=progress, **kwargs)
+  return {"curve": curve, "wall_s": time.perf_counter() - start,
+          "train_s": float(last.get("training/walltime", math.nan)),
+          "eval_s": float(last.get("eval/walltime", math.nan))}
+
+
+def evaluate_expert(expert: experts.Expert, env, episodes: int, seed: int) -> dict:
+  """The expert's deterministic returns on ``episodes`` fresh episodes of ``env``."""
+  fn = jax.jit(lambda key: evaluation.evaluate(env, expert.policy_fn(True), key, episodes))
+  start = time.perf_counter()
+  returns, lengths = jax.block_until_ready(fn(jax.random.PRNGKey(30_000 + seed)))
+  returns, lengths = np.asarray(returns), np.asarray(lengths)
+  return {"mean": float(returns.mean()), "std": float(returns.std()),
+          "mean_length": float(lengths.mean()), "episodes": episodes,
+          "wall_s": time.perf_counter() - start}
+
+
+def check(args: Args) -> ExpertRun:
+  """Every error a user can cause, before anything compiles."""
+  run = expert_run(args.task, args.expert_dir)
+  for name in ("total_steps", "evals"):
+    value = getattr(args, name)
+    if value is not None and value < 1:
+      raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {value}")
+  if args.eval_episodes < 1:
+    raise ValueError(f"--eval-episodes must be >= 1, got {args.eval_episodes}")
+  if args.seed < 0:
+    raise ValueError(f"--seed must be >= 0, got {args.seed}")
+  return run
+
+
+def summarize(run: ExpertRun, curve: list, expert_eval: dict) -> dict:
+  """brax's best evaluation, its evaluation nearest the expert's selected steps and its
+  last, against the expert's re-evaluation."""
+  trained = [p for p in curve if p[0] > 0] or curve
+  best = max(trained, key=lambda p: p[1])
+  at_expert = min(curve, key=lambda p: (abs(p[0] - run.selected_steps), -p[0]))
+  point = lambda p: {"steps": p[0], "mean": p[1], "std": p[2], "mean_length": p[3]}
+  return {"brax_best": point(best), "brax_at_expert_steps": point(at_expert),
+          "brax_last": point(curve[-1]), "expert": expert_eval,
+          "expert_minus_brax_best": expert_eval["mean"] - best[1],
+          "expert_minus_brax_at_expert_steps": expert_eval["mean"] - at_expert[1]}
+
+
+def cpu_cores() -> int:
+  """The cores this process may run on (1 under ``taskset -c 0``)."""
+  return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+
+
+def selection_note(run: ExpertRun) -> str:
+  chunk = run.selected_steps // run.chunk_steps
+  if run.info.get("keep") == "best":
+    return (f"The shipped expert is the best of its run's {run.chunks} chunks (chunk {chunk}, "
+            f"chosen on {run.info['eval_episodes']}-episode evaluations, then re-evaluated on "
+            f"fresh episodes), so the fair brax number is its best evaluation too; both are "
+            f"given. brax's best is picked on the same episodes it is reported on, which "
+            f"flatters it slightly.")
+  return (f"The shipped expert is its run's last chunk ({chunk} of {run.chunks}), so brax's "
+          f"evaluation at the same step count is the matching number; its best is given too.")
+
+
+def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) -> str:
+  ms = lambda d: f"{d['mean']:.1f} ± {d['std']:.1f}"
+  rows = [[f"{s:,}", f"{m:.1f} ± {sd:.1f}", f"{n:.0f}",
+           "expert's selected step count" if s == run.selected_steps else ""]
+          for s, m, sd, n in curve]
+  out = common.markdown_table(["brax env steps", "brax return (mean ± std)",
+                               "mean episode length", ""], rows)
+  e, best, at = summary["expert"], summary["brax_best"], summary["brax_at_expert_steps"]
+  out += "\n\n" + common.markdown_table(["what", "env steps", "return (mean ± std)"], [
+      ["brax PPO, best evaluation", f"{best['steps']:,}", ms(best)],
+      ["brax PPO, at the expert's selected step count"
+       + ("" if at["steps"] == run.selected_steps else " (the nearest evaluation)"),
+       f"{at['steps']:,}", ms(at)],
+      ["brax PPO, last evaluation", f"{summary['brax_last']['steps']:,}",
+       ms(summary["brax_last"])],
+      ["shipped expert, re-evaluated here", f"{run.selected_steps:,}", ms(e)],
+      ["shipped expert, its expert.json", f"{run.selected_steps:,}",
+       f"{run.info['eval_return_mean']:.1f} ± {run.info['eval_return_std']:.1f} "
+       f"({run.info['eval_episodes']} episodes)"],
+  ])
+  settings = brax_settings(run)
+  if jax.devices()[0].platform == "cpu":
+    where = f"on {cpu_cores()} CPU core(s)"
+  else:
+    where = f"on one {common.device_name()}"
+  out += (
+      f"\n\nEvery return: {args.eval_episodes} episodes of deterministic actions (brax: "
+      f"num_eval_envs, deterministic_eval; the expert: its mean action, fresh episodes, key "
+      f"{30_000 + args.seed}). Expert minus brax: {summary['expert_minus_brax_best']:+.1f} "
+      f"against brax's best, {summary['expert_minus_brax_at_expert_steps']:+.1f} against "
+      f"brax at the expert's step count.\n\n"
+      f"{selection_note(run)}\n\n"
+      f"Expert: `{run.info['command']}` (commit {run.info.get('commit')}, "
+      f"{run.info.get('device')}); {run.chunks} chunks of {run.chunk_steps:,} env steps, "
+      f"{run.total_steps:,} in all. brax: the same env (`cgail_jax.envs.make({run.task!r})` "
+      f"with the expert.json's solver settings, {run.info.get('solver_settings')}), {settings['num_envs']} envs, batch_size "
+      f"{settings['batch_size']} x {settings['num_minibatches']} minibatches x unroll "
+      f"{settings['unroll_length']} = {steps_per_update(settings):,} env steps per update "
+      f"(ours: {run.config.steps_per_iteration:,}), num_updates_per_batch "
+      f"{settings['num_updates_per_batch']}, learning rate {settings['learning_rate']}, "
+      f"entropy cost {settings['entropy_cost']}, discount {settings['discounting']}, reward "
+      f"scaling {settings['reward_scaling']}, clip {settings['clipping_epsilon']}, GAE lambda "
+      f"{settings['gae_lambda']}, networks {settings['policy_hidden']} / "
+      f"{settings['value_hidden']} {settings['activation']}; brax's defaults otherwise (tanh "
+      f"Gaussian, per-minibatch advantages, its truncation handling, Adam eps 1e-8), seed "
+      f"{args.seed}.\n\n"
+      f"Wall times: brax {brax['wall_s']:.0f} s in all (its training {brax['train_s']:.0f} s "
+      f"with compilation, its evaluations {brax['eval_s']:.0f} s) {where}; the expert's re-evaluation {e['wall_s']:.0f} s with compilation. "
+      f"The expert's own training time is not in expert.json (data/README.md gives it).")
+  return out
+
+
+def main(args: Args) -> None:
+  run = check(args)
+  settings = brax_settings(run)
+  total = args.total_steps or run.total_steps
+  evals = args.evals or max(1, total // run.chunk_steps)
+  env = envs.make(args.task, run.solver_settings)
+  expert = experts.load(args.task, run.directory)
+  print(f"{args.task}: expert at {run.selected_steps:,} of a {run.total_steps:,}-step run; "
+        f"brax evaluates at {eval_steps(settings, total, evals)}", flush=True)
+  expert_eval = evaluate_expert(expert, env, args.eval_episodes, args.seed)
+  print(f"expert: return {expert_eval['mean']:.1f} ± {expert_eval['std']:.1f}", flush=True)
+  brax = train_brax(env, settings, total, evals, args.eval_episodes, args.seed)
+  summary = summarize(run, brax["curve"], expert_eval)
+  text = table(run, brax["curve"], summary, brax, args)
+  print(text)
+  if args.save:
+    import brax as brax_package
+    data = {"task": args.task, "commit": cli.git_commit(),
+            "brax_version": brax_package.__version__, "cpu_cores": cpu_cores(),
+            "brax_settings": settings, "total_steps": total, "evals": evals,
+            "eval_episodes": args.eval_episodes, "seed": args.seed,
+            "expert": {"directory": str(run.directory), "command": run.info["command"],
+                       "commit": run.info.get("commit"), "chunk_steps": run.chunk_steps,
+                       "chunks": run.chunks, "selected_steps": run.selected_steps},
+            "brax": brax, **summary}
+    path = common.save_results(f"expert_vs_brax_{args.task}",
+                               f"Shipped {args.task} expert vs brax's PPO, same env and budget",
+                               text, json.loads(json.dumps(data)),
+                               "python " + " ".join(sys.argv))
+    print(f"saved {path}")
+
+
+if __name__ == "__main__":
+  sys.exit(cli.guarded(lambda: main(tyro.cli(Args))))
