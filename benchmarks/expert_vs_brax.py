@@ -329,6 +329,7 @@ def main(args: Args) -> None:
     import brax as brax_package
     data = {"task": args.task, "commit": cli.git_commit(),
             "brax_version": brax_package.__version__, "cpu_cores": cpu_cores(),
+            "xla_flags": os.environ.get("XLA_FLAGS", ""),
             "brax_settings": settings, "total_steps": total, "evals": evals,
             "eval_episodes": args.eval_episodes, "seed": args.seed,
             "expert": {"directory": str(run.directory), "command": run.info["command"],
