@@ -13,7 +13,9 @@ and ``build``: the recipe with the command's overrides), then
    brax's ``deterministic_eval``) after every chunk of that run;
 2. re-evaluates the shipped expert with deterministic actions on fresh episodes, as many
    as brax's evaluation runs;
-3. writes the table with ``common.save_results`` as ``expert_vs_brax_<task>``.
+3. evaluates brax's final policy the same way, on the same episodes, to check that brax's
+   evaluator and ours measure the same thing;
+4. writes the table with ``common.save_results`` as ``expert_vs_brax_<task>``.
 
 brax's own choices (tanh-squashed Gaussian with a scalar std, per-minibatch advantages,
 truncation handling, Adam eps, initialisation) are kept: it is brax's PPO, not ours.
@@ -171,10 +173,11 @@ def eval_steps(settings: dict, total_steps: int, evals: int) -> list[int]:
 
 
 def train_brax(env, settings: dict, total_steps: int, evals: int, eval_episodes: int,
-               seed: int) -> dict:
-  """Runs brax's PPO on ``env`` (an unbatched brax Env); returns its evaluations
+               seed: int):
+  """Runs brax's PPO on ``env`` (an unbatched brax Env). Returns its evaluations
   ``curve`` [(steps, mean, std, mean episode length)] with ``wall_s`` (the whole call,
-  compilation and evaluations included) and brax's own ``train_s`` and ``eval_s``."""
+  compilation and evaluations included) and brax's own ``train_s`` and ``eval_s``, and its
+  final policy as a deterministic ``evaluation.PolicyFn``."""
   common.shim_device_put_replicated()
   from brax.training.agents.ppo import networks as brax_networks
   from brax.training.agents.ppo import train as brax_train
@@ -195,17 +198,21 @@ def train_brax(env, settings: dict, total_steps: int, evals: int, eval_episodes:
     print(f"brax: {step:,} steps, return {curve[-1][1]:.1f} ± {curve[-1][2]:.1f}", flush=True)
 
   start = time.perf_counter()
-  brax_train.train(environment=env, num_timesteps=total_steps, num_evals=evals + 1,
-                   num_eval_envs=eval_episodes, deterministic_eval=True, seed=seed,
-                   network_factory=factory, progress_fn=progress, **kwargs)
-  return {"curve": curve, "wall_s": time.perf_counter() - start,
-          "train_s": float(last.get("training/walltime", math.nan)),
-          "eval_s": float(last.get("eval/walltime", math.nan))}
+  make_policy, params, _ = brax_train.train(
+      environment=env, num_timesteps=total_steps, num_evals=evals + 1,
+      num_eval_envs=eval_episodes, deterministic_eval=True, seed=seed,
+      network_factory=factory, progress_fn=progress, **kwargs)
+  result = {"curve": curve, "wall_s": time.perf_counter() - start,
+            "train_s": float(last.get("training/walltime", math.nan)),
+            "eval_s": float(last.get("eval/walltime", math.nan))}
+  inference = make_policy(params, deterministic=True)
+  return result, lambda obs, key: inference(obs, key)[0]
 
 
-def evaluate_expert(expert: experts.Expert, env, episodes: int, seed: int) -> dict:
-  """The expert's deterministic returns on ``episodes`` fresh episodes of ``env``."""
-  fn = jax.jit(lambda key: evaluation.evaluate(env, expert.policy_fn(True), key, episodes))
+def evaluate_policy(policy_fn, env, episodes: int, seed: int) -> dict:
+  """Deterministic returns of ``policy_fn`` on ``episodes`` episodes of ``env``, from the
+  starts of key 30_000 + ``seed``: the same episodes for every policy."""
+  fn = jax.jit(lambda key: evaluation.evaluate(env, policy_fn, key, episodes))
   start = time.perf_counter()
   returns, lengths = jax.block_until_ready(fn(jax.random.PRNGKey(30_000 + seed)))
   returns, lengths = np.asarray(returns), np.asarray(lengths)
@@ -266,6 +273,7 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
   out = common.markdown_table(["brax env steps", "brax return (mean ± std)",
                                "mean episode length", ""], rows)
   e, best, at = summary["expert"], summary["brax_best"], summary["brax_at_expert_steps"]
+  here = brax["last_policy_here"]
   out += "\n\n" + common.markdown_table(["what", "env steps", "return (mean ± std)"], [
       ["brax PPO, best evaluation", f"{best['steps']:,}", ms(best)],
       ["brax PPO, at the expert's selected step count"
@@ -273,6 +281,8 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
        f"{at['steps']:,}", ms(at)],
       ["brax PPO, last evaluation", f"{summary['brax_last']['steps']:,}",
        ms(summary["brax_last"])],
+      ["brax PPO, last policy, evaluated here on the expert's episodes",
+       f"{summary['brax_last']['steps']:,}", ms(here)],
       ["shipped expert, re-evaluated here", f"{run.selected_steps:,}", ms(e)],
       ["shipped expert, its expert.json", f"{run.selected_steps:,}",
        f"{run.info['eval_return_mean']:.1f} ± {run.info['eval_return_std']:.1f} "
@@ -286,7 +296,8 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
   out += (
       f"\n\nEvery return: {args.eval_episodes} episodes of deterministic actions (brax: "
       f"num_eval_envs, deterministic_eval; the expert: its mean action, fresh episodes, key "
-      f"{30_000 + args.seed}). Expert minus brax: {summary['expert_minus_brax_best']:+.1f} "
+      f"{30_000 + args.seed}; brax's last policy is also evaluated that way, on the same "
+      f"episodes, to check that both evaluations measure the same thing). Expert minus brax: {summary['expert_minus_brax_best']:+.1f} "
       f"against brax's best, {summary['expert_minus_brax_at_expert_steps']:+.1f} against "
       f"brax at the expert's step count.\n\n"
       f"{selection_note(run)}\n\n"
@@ -319,9 +330,10 @@ def main(args: Args) -> None:
   expert = experts.load(args.task, run.directory)
   print(f"{args.task}: expert at {run.selected_steps:,} of a {run.total_steps:,}-step run; "
         f"brax evaluates at {eval_steps(settings, total, evals)}", flush=True)
-  expert_eval = evaluate_expert(expert, env, args.eval_episodes, args.seed)
+  expert_eval = evaluate_policy(expert.policy_fn(True), env, args.eval_episodes, args.seed)
   print(f"expert: return {expert_eval['mean']:.1f} ± {expert_eval['std']:.1f}", flush=True)
-  brax = train_brax(env, settings, total, evals, args.eval_episodes, args.seed)
+  brax, brax_policy = train_brax(env, settings, total, evals, args.eval_episodes, args.seed)
+  brax["last_policy_here"] = evaluate_policy(brax_policy, env, args.eval_episodes, args.seed)
   summary = summarize(run, brax["curve"], expert_eval)
   text = table(run, brax["curve"], summary, brax, args)
   print(text)

@@ -1,7 +1,7 @@
 """benchmarks/expert_vs_brax.py: the mapping of a shipped expert's run onto brax's PPO (same
 env steps per update, evaluations where the run's chunks ended), a tiny pointmass run of
-every piece giving finite numbers and a saved table, and user errors as one ``error:`` line
-with exit 2 before anything compiles."""
+every piece giving finite numbers, a saved table and brax's evaluator agreeing with ours on
+its policy, and user errors as one ``error:`` line with exit 2 before anything compiles."""
 
 import importlib.util
 import json
@@ -62,9 +62,14 @@ def test_a_tiny_pointmass_run_gives_finite_numbers_and_a_table(script, tmp_path,
   numbers = [v for p in data["brax"]["curve"] for v in p[1:]]
   numbers += [data["expert"][k] for k in ("mean", "std", "mean_length", "wall_s")]
   numbers += [data["brax"]["wall_s"], data["brax"]["train_s"], data["brax"]["eval_s"]]
+  here = data["brax"]["last_policy_here"]
+  numbers += [here["mean"], here["std"]]
   assert all(math.isfinite(v) for v in numbers), numbers
   assert data["brax_best"]["mean"] == max(p[1] for p in data["brax"]["curve"][1:])
-  assert data["expert"]["episodes"] == 4
+  assert data["expert"]["episodes"] == here["episodes"] == 4
+  # brax's evaluator and ours, on the same policy (other starts): the same measure
+  last = data["brax_last"]["mean"]
+  assert abs(here["mean"] - last) < 0.05 * abs(last), (here, last)
   # the probe's expert heads for the origin: near its optimum (1000 less the approach)
   assert data["expert"]["mean"] > 900 and data["expert"]["mean_length"] == 1000
   text = md.read_text()
