@@ -112,7 +112,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData) -> Algorithm:
     return Algorithm(
         init=init, step=adv.train_step,
         policy_fn=lambda s: evaluation.gaussian_policy_fn(
-            ppo.actor_critic, s.ppo.params["policy"], s.ppo.obs_stats),
+            ppo.actor_critic, s.ppo.params["policy"], s.ppo.obs_stats,
+            obs_clip=ppo.config.obs_clip),
         hparams=lambda k, alpha=0.0: AdversarialHParams(ppo_hp, k, cfg.disc_learning_rate,
                                                         alpha),
         steps_per_step=ppo_cfg.steps_per_iteration,

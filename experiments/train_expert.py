@@ -157,7 +157,8 @@ def main(args: Args) -> None:
 
   @jax.jit
   def eval_returns(policy_params, obs_stats, key):
-    policy = evaluation.gaussian_policy_fn(ppo.actor_critic, policy_params, obs_stats)
+    policy = evaluation.gaussian_policy_fn(ppo.actor_critic, policy_params, obs_stats,
+                                           obs_clip=config.obs_clip)  # as it trained
     return evaluation.evaluate(raw_env, policy, key, args.eval_episodes)[0]
 
   chunk_steps = iters * config.steps_per_iteration
