@@ -297,14 +297,16 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
       f"\n\nEvery return: {args.eval_episodes} episodes of deterministic actions (brax: "
       f"num_eval_envs, deterministic_eval; the expert: its mean action, fresh episodes, key "
       f"{30_000 + args.seed}; brax's last policy is also evaluated that way, on the same "
-      f"episodes, to check that both evaluations measure the same thing). Expert minus brax: {summary['expert_minus_brax_best']:+.1f} "
+      f"episodes, to check that both evaluations measure the same thing). Expert minus "
+      f"brax: {summary['expert_minus_brax_best']:+.1f} "
       f"against brax's best, {summary['expert_minus_brax_at_expert_steps']:+.1f} against "
       f"brax at the expert's step count.\n\n"
       f"{selection_note(run)}\n\n"
       f"Expert: `{run.info['command']}` (commit {run.info.get('commit')}, "
       f"{run.info.get('device')}); {run.chunks} chunks of {run.chunk_steps:,} env steps, "
       f"{run.total_steps:,} in all. brax: the same env (`cgail_jax.envs.make({run.task!r})` "
-      f"with the expert.json's solver settings, {run.info.get('solver_settings')}), {settings['num_envs']} envs, batch_size "
+      f"with the expert.json's solver settings, {run.info.get('solver_settings')}), "
+      f"{settings['num_envs']} envs, batch_size "
       f"{settings['batch_size']} x {settings['num_minibatches']} minibatches x unroll "
       f"{settings['unroll_length']} = {steps_per_update(settings):,} env steps per update "
       f"(ours: {run.config.steps_per_iteration:,}), num_updates_per_batch "
@@ -316,7 +318,8 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
       f"Gaussian, per-minibatch advantages, its truncation handling, Adam eps 1e-8), seed "
       f"{args.seed}.\n\n"
       f"Wall times: brax {brax['wall_s']:.0f} s in all (its training {brax['train_s']:.0f} s "
-      f"with compilation, its evaluations {brax['eval_s']:.0f} s) {where}; the expert's re-evaluation {e['wall_s']:.0f} s with compilation. "
+      f"with compilation, its evaluations {brax['eval_s']:.0f} s) {where}; the expert's "
+      f"re-evaluation {e['wall_s']:.0f} s with compilation. "
       f"The expert's own training time is not in expert.json (data/README.md gives it).")
   return out
 
