@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
 import os
 import shlex
@@ -353,7 +352,7 @@ def main(args: Args) -> None:
             "brax": brax, **summary}
     path = common.save_results(f"expert_vs_brax_{args.task}",
                                f"Shipped {args.task} expert vs brax's PPO, same env and budget",
-                               text, json.loads(json.dumps(data)),
+                               text, data,
                                "python " + " ".join(sys.argv))
     print(f"saved {path}")
 
