@@ -10,9 +10,12 @@ from pathlib import Path
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 # The tests are dominated by XLA compilation, not by running: compile with the CPU
-# backend's cheap pipeline (set before jax is imported anywhere).
+# backend's cheap pipeline (set before jax is imported anywhere). Without the fusion
+# emitters an MJX step compiles about 3x faster on this CPU (hopper 12.8 s -> 4.6 s, ant
+# 11.2 s -> 4.0 s, jax 0.10.2, one core).
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 "
-                      "--xla_llvm_disable_expensive_passes=true")
+                      "--xla_llvm_disable_expensive_passes=true "
+                      "--xla_cpu_use_fusion_emitters=false")
 # Tests that compare two runs of one configuration (resumed vs uninterrupted, a repeated
 # command, the same small run in two files) compile the same program again. XLA's
 # persistent cache serves the repeat: one directory for the session, made by the first

@@ -205,7 +205,13 @@ def learners():
   return expert, programs(off), programs(u2)
 
 
-def test_alpha_zero_is_d_only_controlled_gail_exactly_and_alpha_acts(learners):
+# alpha = 0 against D-only control: two programs compiled apart, so XLA may order a float sum
+# differently in each (1e-9 to 3e-8 apart on the CPU without the fusion emitters); alpha = -0.1
+# moves the same parameters by ~1e-2.
+SAME_PROGRAM_ATOL = 1e-6
+
+
+def test_alpha_zero_is_d_only_controlled_gail_and_alpha_acts(learners):
   expert, (init_off, chunk_off), (init_on, chunk_on) = learners
   alphas = jnp.array([0.0, -0.1])
   hp = jax.vmap(lambda a: AdversarialHParams(
@@ -215,7 +221,8 @@ def test_alpha_zero_is_d_only_controlled_gail_exactly_and_alpha_acts(learners):
   run_keys = jnp.stack([jax.random.PRNGKey(3)] * 2)
   off, _ = chunk_off(hp, init_off(keys), run_keys, expert)
   on, metrics = chunk_on(hp, init_on(keys), run_keys, expert)
-  jax.tree.map(lambda a, b: np.testing.assert_array_equal(a[0], b[0]),
+  jax.tree.map(lambda a, b: np.testing.assert_allclose(a[0], b[0], rtol=0,
+                                                       atol=SAME_PROGRAM_ATOL),
                (on.ppo.params, on.disc_params), (off.ppo.params, off.disc_params))
   assert not np.allclose(on.ppo.params["policy"]["params"]["log_std"][1],
                          off.ppo.params["policy"]["params"]["log_std"][1])
@@ -230,7 +237,7 @@ def test_alpha_zero_is_d_only_controlled_gail_exactly_and_alpha_acts(learners):
 
 def test_generator_term_rides_per_minibatch_advantages():
   """With brax's per-minibatch advantages (rows are whole segments, so the term's per-sample
-  data are regrouped with them) and tanh actions: alpha = 0 is still exactly D-only
+  data are regrouped with them) and tanh actions: alpha = 0 is still D-only
   control, and alpha < 0 still moves the policy."""
   raw = PointMass()
   expert = demos.load("pointmass").replace(meta={})
@@ -252,9 +259,9 @@ def test_generator_term_rides_per_minibatch_advantages():
       state, _ = step(hp, init(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
       ends.append(jax.tree.leaves(state.ppo.params))
   for a, b in zip(ends[0], ends[1]):
-    np.testing.assert_array_equal(a, b)
+    np.testing.assert_allclose(a, b, rtol=0, atol=SAME_PROGRAM_ATOL)
   assert all(np.all(np.isfinite(x)) for x in ends[2])
-  assert max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(ends[1], ends[2])) > 1e-7
+  assert max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(ends[1], ends[2])) > 1e-3
 
 
 # --- run.py -----------------------------------------------------------------------------------

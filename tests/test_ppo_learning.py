@@ -190,32 +190,34 @@ def _brax_variant_learn_case(obs_clip):
                                  for i in range(len(p["params"]))}}}
   to_ours = lambda bp: {"policy": ours_layout(bp.policy), "value": ours_layout(bp.value)}
 
+  # The arrays are shaped in numpy and every jax computation is one jitted program: run
+  # eagerly, brax's loss and its gradient compiled some 350 one-op programs (13 s on a CPU).
   rng = np.random.default_rng(1)
-  f32 = lambda x: jnp.asarray(x, jnp.float32)
+  f32 = lambda x: np.asarray(x, np.float32)
   stream = rng.normal(size=(B, U * T + 1, OBS))  # each env's observations; after a done
   stream[1, 5, 2] = 40.0                          # step, the next one is a reset's
   final = rng.normal(size=(B, U * T, OBS))        # what a done step reached
   term = np.zeros((B, U * T)); term[0, 2] = 1.0
   trunc = np.zeros((B, U * T)); trunc[2, 5] = trunc[1, 7] = 1.0
   done = np.maximum(term, trunc)
-  raw_action = rng.normal(size=(B, U * T, ACT))
-  old_log_prob = np.asarray(networks.gaussian_log_prob(f32(0.1), f32(-0.3), f32(raw_action)))
+  raw_action = f32(rng.normal(size=(B, U * T, ACT)))
+  old_log_prob, log_det = map(np.asarray, jax.jit(lambda a: (
+      networks.gaussian_log_prob(0.1, -0.3, a), networks.tanh_log_det(a)))(raw_action))
   reward = rng.normal(size=(B, U * T))
   next_obs = np.where(done[..., None] > 0, final, stream[:, 1:])
   ours_traj = lambda x: f32(x).reshape((B, U, T) + x.shape[2:]).swapaxes(0, 1).swapaxes(1, 2)
   traj = Transition(obs=ours_traj(stream[:, :-1]), raw_action=ours_traj(raw_action),
-                    action=jnp.tanh(ours_traj(raw_action)), log_prob=ours_traj(old_log_prob),
+                    action=np.tanh(ours_traj(raw_action)), log_prob=ours_traj(old_log_prob),
                     reward=ours_traj(reward), next_obs=ours_traj(next_obs),
                     termination=ours_traj(term), truncation=ours_traj(trunc))
   # brax: rows are segments [B * U, T]; next_observation is after any reset
   segs = lambda x: f32(x).reshape((B * U, T) + x.shape[2:])
   data = brax_types.Transition(
-      observation=segs(stream[:, :-1]), action=jnp.tanh(segs(raw_action)),
+      observation=segs(stream[:, :-1]), action=np.tanh(segs(raw_action)),
       reward=segs(reward), discount=segs(1.0 - done), next_observation=segs(stream[:, 1:]),
       extras={"policy_extras": {"raw_action": segs(raw_action),
-                                "log_prob": segs(old_log_prob)
-                                - networks.tanh_log_det(segs(raw_action)),
-                                "distribution_params": jnp.zeros((B * U, T, 2 * ACT))},
+                                "log_prob": segs(old_log_prob) - segs(log_det),
+                                "distribution_params": np.zeros((B * U, T, 2 * ACT), np.float32)},
               "state_extras": {"truncation": segs(trunc)}})
 
   prior = 1e4  # both start from statistics of 1e4 standard normal observations
@@ -231,16 +233,21 @@ def _brax_variant_learn_case(obs_clip):
   state, _ = jax.jit(ppo.learn)(hp.as_arrays(), state, traj, traj.reward,
                                 jax.random.PRNGKey(2))
 
-  brax_stats = running_statistics.update(brax_stats, data.observation)
-  opt = optax.adam(3e-4)
-  opt_state = opt.init(bparams)
-  loss = lambda p: brax_losses.compute_ppo_loss(
-      p, brax_stats, data, jax.random.PRNGKey(3), bnet, entropy_cost=0.0, discounting=0.97,
-      reward_scaling=10.0, gae_lambda=0.95, clipping_epsilon=0.3, normalize_advantage=True,
-      vf_coefficient=0.5)[0]
-  for _ in range(2):
-    updates, opt_state = opt.update(jax.grad(loss)(bparams), opt_state)
-    bparams = optax.apply_updates(bparams, updates)
+  @jax.jit
+  def brax_update(bparams, brax_stats):
+    brax_stats = running_statistics.update(brax_stats, data.observation)
+    opt = optax.adam(3e-4)
+    opt_state = opt.init(bparams)
+    loss = lambda p: brax_losses.compute_ppo_loss(
+        p, brax_stats, data, jax.random.PRNGKey(3), bnet, entropy_cost=0.0, discounting=0.97,
+        reward_scaling=10.0, gae_lambda=0.95, clipping_epsilon=0.3, normalize_advantage=True,
+        vf_coefficient=0.5)[0]
+    for _ in range(2):
+      updates, opt_state = opt.update(jax.grad(loss)(bparams), opt_state)
+      bparams = optax.apply_updates(bparams, updates)
+    return bparams, brax_stats
+
+  bparams, brax_stats = brax_update(bparams, brax_stats)
   np.testing.assert_allclose(state.obs_stats.mean, brax_stats.mean, rtol=1e-5, atol=1e-6)
   np.testing.assert_allclose(jnp.sqrt(state.obs_stats.var), brax_stats.std, rtol=1e-5)
   return state.params, to_ours(bparams)
