@@ -27,7 +27,7 @@ def script():
 
 
 @pytest.mark.parametrize("task, num_envs, chunks, selected_chunk", [
-    ("hopper", 256, 8, 4), ("swimmer", 256, 8, 4), ("halfcheetah", 256, 10, 9),
+    ("hopper", 256, 8, 4), ("swimmer", 256, 8, 4), ("halfcheetah", 256, 11, 11),
     ("pointmass", 64, 5, 5)])
 def test_brax_batches_and_evaluations_match_the_expert_run(script, task, num_envs, chunks,
                                                            selected_chunk):
