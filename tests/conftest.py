@@ -10,9 +10,9 @@ from pathlib import Path
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "3")
 # The tests are dominated by XLA compilation, not by running: compile with the CPU
-# backend's cheap pipeline (set before jax is imported anywhere). Without the fusion
-# emitters an MJX step compiles about 3x faster on this CPU (hopper 12.8 s -> 4.6 s, ant
-# 11.2 s -> 4.0 s, jax 0.10.2, one core).
+# backend's cheap pipeline (set before jax is imported anywhere), without the fusion
+# emitters (MJX steps compiled faster without them in a one-off check on the 2-core CPU,
+# 2026-12-17; not a benchmarks/results measurement).
 os.environ.setdefault("XLA_FLAGS", "--xla_backend_optimization_level=0 "
                       "--xla_llvm_disable_expensive_passes=true "
                       "--xla_cpu_use_fusion_emitters=false")
