@@ -9,10 +9,14 @@ A single run on G > 1 devices instead splits its environment batch (axis 1 of th
 state) over the devices; the PPO and discriminator losses are means over the whole batch,
 so XLA inserts the all-reduce that averages the gradients.
 
-The same code runs unchanged on one device. For several hosts, call
-``jax.distributed.initialize()`` at start-up on every host (it reads the cluster from the
-environment on SLURM/TPU, or takes ``coordinator_address``, ``num_processes`` and
-``process_id``); ``jax.devices()`` then lists every host's devices and the mesh spans them.
+The same code runs unchanged on one device. Several hosts: after
+``jax.distributed.initialize()`` on every host (it reads the cluster from the environment on
+SLURM/TPU, or takes ``coordinator_address``, ``num_processes`` and ``process_id``),
+``jax.devices()`` lists every host's devices and ``make_mesh`` spans them, but the runner's
+host loop is single-host: it reads evaluations and metrics with ``np.asarray``, which needs
+every shard addressable from one process (``multihost_utils.process_allgather`` would
+gather them), and every process would write the same run directory. Never run on more
+than one host.
 """
 
 from __future__ import annotations
