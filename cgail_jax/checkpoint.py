@@ -12,6 +12,8 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
+from cgail_jax import sharding
+
 
 class CheckpointError(ValueError):
   """A checkpoint that is missing or does not fit what it is restored into."""
@@ -23,14 +25,29 @@ def save_pytree(path: str | os.PathLike, tree: Any) -> None:
   Leaves are stored flat, by position; zero-size arrays (MJX keeps some, e.g. ``act`` of
   a model without activations), which orbax refuses, are rebuilt from the template on
   restore. ``structure.txt`` records the tree's structure so a mismatch reads clearly.
+
+  On several hosts every process must call it (the leaves are gathered from all of them,
+  ``sharding.to_host``); process 0 alone writes.
   """
   path = Path(path).absolute()
-  leaves, treedef = jax.tree.flatten(jax.device_get(tree))
+  leaves, treedef = jax.tree.flatten(sharding.to_host(tree))
+  if not sharding.is_main():
+    return
   payload = {f"{i:05d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x) > 0}
-  checkpointer = ocp.StandardCheckpointer()
+  checkpointer = ocp.StandardCheckpointer(**_this_process_only())
   checkpointer.save(path / "leaves", payload, force=True)
   checkpointer.wait_until_finished()
   (path / "structure.txt").write_text(_structure(leaves, treedef))
+
+
+def _this_process_only() -> dict:
+  """orbax options under which this process reads or writes alone: on several hosts, by
+  default, orbax waits at barriers for every process."""
+  if jax.process_count() == 1:
+    return {}
+  me = jax.process_index()
+  return {"multiprocessing_options": ocp.options.MultiprocessingOptions(
+      primary_host=me, active_processes={me})}
 
 
 def _without_addresses(text: str) -> str:
@@ -53,16 +70,22 @@ def restore_pytree(path: str | os.PathLike, template: Any) -> Any:
   if _without_addresses((path / "structure.txt").read_text()) != _structure(leaves, treedef):
     raise CheckpointError(f"{path}: checkpoint holds a differently structured state "
                           f"(another algorithm, task or network size?)")
-  abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), np.asarray(x).dtype)
+  abstract = {f"{i:05d}": jax.ShapeDtypeStruct(np.shape(x), _dtype(x))
               for i, x in enumerate(leaves) if np.size(x) > 0}
   try:
-    payload = ocp.StandardCheckpointer().restore(path / "leaves", abstract)
+    payload = ocp.StandardCheckpointer(**_this_process_only()).restore(path / "leaves",
+                                                                       abstract)
   except Exception as e:  # orbax raises several types for a mismatched tree
     first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
     raise CheckpointError(f"{path}: does not match the expected structure ({first})") from e
-  restored = [payload[f"{i:05d}"] if np.size(x) > 0 else np.zeros(np.shape(x), np.asarray(x).dtype)
+  restored = [payload[f"{i:05d}"] if np.size(x) > 0 else np.zeros(np.shape(x), _dtype(x))
               for i, x in enumerate(leaves)]
   return jax.tree.unflatten(treedef, restored)
+
+
+def _dtype(x) -> np.dtype:
+  """A leaf's dtype without reading its value (a template spread over hosts has none here)."""
+  return np.dtype(x.dtype) if hasattr(x, "dtype") else np.asarray(x).dtype
 
 
 def write_json(path: str | os.PathLike, obj: Any) -> None:

@@ -32,8 +32,11 @@ def guarded(main: Callable[[], object]) -> int:
   return 0
 
 
-def timestamp() -> str:
-  return datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+def timestamp(seconds: float | None = None) -> str:
+  """``seconds`` (since the epoch; default now) as local time, e.g. 20261217-120303."""
+  moment = (datetime.datetime.now() if seconds is None
+            else datetime.datetime.fromtimestamp(seconds))
+  return moment.strftime("%Y%m%d-%H%M%S")
 
 
 def git_commit() -> str:
@@ -62,5 +65,7 @@ def device_description() -> str:
   import jax
   d = jax.devices()[0]
   text = f"{len(jax.devices())}x {getattr(d, 'device_kind', d.platform)} ({d.platform})"
+  if jax.process_count() > 1:
+    text += f" over {jax.process_count()} processes"
   precision = getattr(jax.config, "jax_default_matmul_precision", None)
   return text + (f", matmul precision {precision}" if precision is not None else "")

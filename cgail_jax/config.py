@@ -92,6 +92,16 @@ class RunConfig:
   devices: int | None = None
   """Devices to spread the runs over (default: every device JAX sees). Many runs are split
   across devices; a single run splits its environments, averaging the gradients."""
+  distributed: bool = False
+  """One process of a multi-host run: every host runs the same command with this flag
+  (jax.distributed.initialize; on SLURM, Open MPI or a TPU pod it finds the cluster
+  itself). Process 0 writes the run directory: put --out on a filesystem all hosts see."""
+  coordinator_address: str | None = None
+  """With --distributed outside such a cluster: process 0's host:port, on every host."""
+  num_processes: int | None = None
+  """With --distributed outside such a cluster: how many processes (hosts) take part."""
+  process_id: int | None = None
+  """With --distributed outside such a cluster: this process's index, 0 on the coordinator."""
   demos: Path | None = None
   """Demonstration file (default data/demos/<env>.npz)."""
   out: Path | None = None
@@ -167,6 +177,10 @@ class RunConfig:
       raise ValueError("--fixed-horizon: bc never steps an environment while training")
     if self.normalize_reward and self.algo in ("bc", "dagger"):
       raise ValueError(f"--normalize-reward: {self.algo} learns no reward")
+    cluster = (self.coordinator_address, self.num_processes, self.process_id)
+    if not self.distributed and any(v is not None for v in cluster):
+      raise ValueError("--coordinator-address, --num-processes and --process-id need "
+                       "--distributed")
 
 
 def _numbers(flag: str, text: str) -> list[float]:

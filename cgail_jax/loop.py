@@ -5,10 +5,10 @@ from __future__ import annotations
 import time
 from typing import Any, Callable
 
-import jax
+import numpy as np
 from tqdm.auto import tqdm
 
-from cgail_jax import runs
+from cgail_jax import runs, sharding
 
 # chunk_fn(state, key) -> (state, key, metrics): jitted, one lax.scan of training steps.
 ChunkFn = Callable[[Any, Any], tuple[Any, Any, dict]]
@@ -33,6 +33,9 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
   ``time/wall_s`` counts on from the run's previous sessions (the last value of its
   metrics.csv, ``runs.cumulative_wall``) when ``start_chunk`` > 0, so the column is the
   run's whole training time; ``max_seconds`` is this session's budget.
+
+  On several hosts every process runs this loop: the metrics reach each of them whole
+  (``sharding.to_host``) and process 0's clock decides when to stop, so all stop together.
   """
   logger = runs.MetricsLogger(run)
   previous = runs.read_metrics(run.path).get("time/wall_s", []) if start_chunk > 0 else []
@@ -40,15 +43,15 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
   start = time.time()
   done = start_chunk
   bar = tqdm(total=num_chunks, initial=start_chunk, desc=desc, unit="chunk",
-             dynamic_ncols=True)
+             dynamic_ncols=True, disable=not sharding.is_main())
   fastest = float("inf")
   try:
     for chunk in range(start_chunk, num_chunks):
       chunk_start = time.time()
       new_state, new_key, metrics = chunk_fn(state, key)
       env_steps = (chunk + 1) * env_steps_per_chunk
-      runs.check_finite(jax.device_get(metrics),
-                        f"chunk {chunk + 1} (env step {env_steps})")
+      metrics = sharding.to_host(metrics)
+      runs.check_finite(metrics, f"chunk {chunk + 1} (env step {env_steps})")
       state, key = new_state, new_key
       row = summarize(metrics)
       if evaluate is not None:
@@ -62,10 +65,11 @@ def train_loop(run: runs.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: 
         bar.set_postfix({postfix_key.split("/")[-1]: f"{row[postfix_key]:.4g}"})
       fastest = min(fastest, time.time() - chunk_start)
       elapsed = time.time() - start
-      if max_seconds is not None and done < num_chunks and (
-          elapsed + fastest > max_seconds):
+      if max_seconds is not None and done < num_chunks and sharding.broadcast(
+          np.int32(elapsed + fastest > max_seconds)):
         reached = "reached" if elapsed > max_seconds else "would be passed by the next chunk"
-        bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} {reached}")
+        if sharding.is_main():
+          bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} {reached}")
         break
   finally:
     bar.close()

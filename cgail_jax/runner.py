@@ -45,6 +45,9 @@ DENSITY_STEPS, SMOKE_DENSITY_STEPS = 10_000, 100  # BC steps fitting u2's expert
 PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/entropy")
 
 
+DISTRIBUTED_FLAGS = ("distributed", "coordinator_address", "num_processes", "process_id")
+
+
 @dataclasses.dataclass(frozen=True)
 class Algorithm:
   init: Callable[[Any, demos.ExpertData], Any]
@@ -167,7 +170,7 @@ def warn_outside_theory(cfg: RunConfig) -> None:
   lam = ppo_setup(cfg)[1].entropy_cost
   points = sorted({(k, a) for k, a, _ in run_grid(cfg)})
   message = gc.region_warning(points, float(lam))
-  if message:
+  if message and sharding.is_main():
     print(f"warning: {message}", file=sys.stderr)
 
 
@@ -233,11 +236,14 @@ def run(cfg: RunConfig) -> Path:
   # The code this process runs is the checkout's now, not at the end of a run of hours
   # (commits may land meanwhile): config.json and eval.json both record this one.
   commit = cli.git_commit()
+  if cfg.distributed:  # before anything touches a device
+    sharding.initialize(cfg.coordinator_address, cfg.num_processes, cfg.process_id)
   resume = cfg.resume
   if resume is not None:
     run_dir = runs.RunDir.open(resume)
+    cluster = {k: getattr(cfg, k) for k in DISTRIBUTED_FLAGS}  # this process's own
     cfg = dataclasses.replace(from_record(run_dir.config["args"]), resume=resume,
-                              max_seconds=cfg.max_seconds)
+                              max_seconds=cfg.max_seconds, **cluster)
   cfg.validate()
   spec = envs.task_spec(cfg.env)
   warn_outside_theory(cfg)
@@ -258,7 +264,9 @@ def run(cfg: RunConfig) -> Path:
   sharding.check_env_split(len(pairs), alg.num_envs, num_devices)
 
   if resume is None:
-    out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{cli.timestamp()}"
+    # On several hosts the name is process 0's clock's, or each would pick its own.
+    stamp = cli.timestamp(float(sharding.broadcast(np.float64(time.time()))))
+    out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{stamp}"
     run_dir = runs.RunDir.create(out, {
         "args": config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
@@ -268,7 +276,7 @@ def run(cfg: RunConfig) -> Path:
         "solver": solver_record(cfg.env),
         "device": cli.device_description()}, force=cfg.force)
   note = runs.accelerator_note()
-  if note:
+  if note and sharding.is_main():
     hours = len(pairs) * steps_per_chunk * cfg.chunks / CPU_STEPS_PER_S / 3600
     print(f"note: {note}; this run ({len(pairs)} x {steps_per_chunk * cfg.chunks:,} steps) "
           f"is likely to take about {hours:.2g} h of stepping here, plus 1-3 min of "
@@ -298,7 +306,7 @@ def run(cfg: RunConfig) -> Path:
       in_axes=(0, None)))
 
   def evaluate(state, chunk_index):
-    returns = np.asarray(eval_all(state, jax.random.PRNGKey(10_000 + chunk_index)))
+    returns = sharding.to_host(eval_all(state, jax.random.PRNGKey(10_000 + chunk_index)))
     returns = returns[:len(pairs)]  # drop the padding runs
     means = returns.mean(axis=1)
     norm = np.asarray(scores.normalized_score(means, meta))
@@ -326,6 +334,8 @@ def run(cfg: RunConfig) -> Path:
       "steps_per_run": done * steps_per_chunk, "eval_episodes": cfg.eval_episodes,
       "wall_s_this_session": time.time() - started, "device": cli.device_description(),
       "commit": commit, "runs": results})
+  if not sharding.is_main():
+    return run_dir.path
   for r, label in zip(results, labels):
     print(f"{cfg.env} {cfg.algo} {label.replace(',', ' ')}: return "
           f"{r['return_mean']:.1f} +- {r['return_std']:.1f}, normalised "

@@ -9,7 +9,8 @@ Layout of a run directory::
     eval.json            the final evaluation
 
 Shared by every trainer (experts, GAIL/C-GAIL/AIRL, BC, DAgger), so they differ only in
-what a chunk computes.
+what a chunk computes. On several hosts (``sharding.py``) every process runs the same calls
+and process 0 alone writes.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from typing import Any, Callable, Sequence
 import jax
 import numpy as np
 
-from cgail_jax import checkpoint
+from cgail_jax import checkpoint, sharding
 
 CONFIG = "config.json"
 KEEP_CHECKPOINTS = 2
@@ -48,12 +49,16 @@ class RunDir:
   @classmethod
   def create(cls, path, config: dict, force: bool = False) -> "RunDir":
     path = Path(path)
-    if path.exists() and any(path.iterdir()):
-      if not force:
-        raise RunError(f"{path}: run directory already exists (pass --force to replace it)")
-      shutil.rmtree(path)
-    path.mkdir(parents=True, exist_ok=True)
-    checkpoint.write_json(path / CONFIG, config)
+    exists = path.exists() and any(path.iterdir())
+    if exists and not force:  # every process sees it before process 0 writes anything
+      raise RunError(f"{path}: run directory already exists (pass --force to replace it)")
+    sync("run directory checked")
+    if sharding.is_main():
+      if exists:
+        shutil.rmtree(path)
+      path.mkdir(parents=True, exist_ok=True)
+      checkpoint.write_json(path / CONFIG, config)
+    sync("run directory created")
     return cls(path)
 
   @classmethod
@@ -89,10 +94,12 @@ class RunDir:
 
   def save_checkpoint(self, chunk: int, tree: Any) -> None:
     target = self.path / "checkpoints" / f"chunk_{chunk:06d}"
-    checkpoint.save_pytree(target / "state", tree)
-    (target / "done").write_text(str(time.time()))  # marks the checkpoint complete
-    for _, old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
-      shutil.rmtree(old)
+    checkpoint.save_pytree(target / "state", tree)  # every process: it gathers the state
+    if sharding.is_main():
+      (target / "done").write_text(str(time.time()))  # marks the checkpoint complete
+      for _, old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
+        shutil.rmtree(old)
+    sync(f"checkpoint {chunk} saved")
 
   def restore_checkpoint(self, template: Any) -> tuple[int, Any]:
     latest = self.latest_checkpoint()
@@ -102,15 +109,25 @@ class RunDir:
     return chunk, checkpoint.restore_pytree(path / "state", template)
 
   def write_json(self, name: str, obj: Any) -> None:
-    checkpoint.write_json(self.path / name, obj)
+    if sharding.is_main():
+      checkpoint.write_json(self.path / name, obj)
+
+
+def sync(what: str) -> None:
+  sharding.sync(f"cgail_jax: {what}")
 
 
 class MetricsLogger:
-  """Appends scalar rows to ``metrics.csv`` and to TensorBoard (if tensorboardX loads)."""
+  """Appends scalar rows to ``metrics.csv`` and to TensorBoard (if tensorboardX loads);
+  on several hosts, process 0's logger writes and the others' do nothing."""
 
   def __init__(self, run: RunDir):
     self._csv_path = run.path / "metrics.csv"
     self._fields: list[str] | None = None
+    self._tb = None
+    self._active = sharding.is_main()
+    if not self._active:
+      return
     if self._csv_path.is_file():  # a resumed run: append under its header
       with open(self._csv_path, newline="") as f:
         header = next(csv.reader(f), [])  # quoted names: "eval/return[k=0,seed=0]"
@@ -122,6 +139,8 @@ class MetricsLogger:
       self._tb = None
 
   def log(self, step: int, row: dict[str, float]) -> None:
+    if not self._active:
+      return
     row = {"env_steps": step, **row}
     if self._fields is None:
       self._fields = list(row)

@@ -9,14 +9,15 @@ A single run on G > 1 devices instead splits its environment batch (axis 1 of th
 state) over the devices; the PPO and discriminator losses are means over the whole batch,
 so XLA inserts the all-reduce that averages the gradients.
 
-The same code runs unchanged on one device. Several hosts: after
-``jax.distributed.initialize()`` on every host (it reads the cluster from the environment on
-SLURM/TPU, or takes ``coordinator_address``, ``num_processes`` and ``process_id``),
-``jax.devices()`` lists every host's devices and ``make_mesh`` spans them, but the runner's
-host loop is single-host: it reads evaluations and metrics with ``np.asarray``, which needs
-every shard addressable from one process (``multihost_utils.process_allgather`` would
-gather them), and every process would write the same run directory. Never run on more
-than one host.
+The same code runs unchanged on one device, and on several hosts (``--distributed``:
+``jax.distributed.initialize`` on every host before anything touches a device, through
+``initialize``). Then ``jax.devices()`` lists every host's devices, the mesh spans them
+and each process steps its own devices' share of the runs; the host loop reads a value
+that spans hosts through ``to_host`` (``multihost_utils.process_allgather``, so every
+process holds the same numbers and takes the same decisions), and only process 0 writes
+the run directory (``is_main``; the others wait at ``sync``), so it must lie on a
+filesystem every host sees for ``--resume``. Checked on this CPU with two processes of
+two devices each (tests/test_sharding.py); never run on several machines.
 """
 
 from __future__ import annotations
@@ -25,9 +26,59 @@ import math
 
 import jax
 import numpy as np
+from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 AXIS = "runs"
+
+
+def initialize(coordinator_address: str | None, num_processes: int | None,
+               process_id: int | None) -> None:
+  """Joins this process to a multi-host run (``jax.distributed.initialize``): on SLURM, Open
+  MPI or a TPU pod it finds the cluster itself when the three are None; elsewhere every
+  host passes the coordinator's ``host:port``, the process count and its own index."""
+  given = [v is not None for v in (coordinator_address, num_processes, process_id)]
+  if any(given) and not all(given):
+    raise ValueError("--coordinator-address, --num-processes and --process-id go together "
+                     "(or none of them, where JAX finds the cluster itself)")
+  if num_processes is not None and not 0 <= process_id < num_processes:
+    raise ValueError(f"--process-id {process_id}: must be in [0, {num_processes})")
+  jax.distributed.initialize(coordinator_address=coordinator_address,
+                             num_processes=num_processes, process_id=process_id)
+
+
+def is_main() -> bool:
+  """Whether this process writes files and prints results (process 0; the only one on a
+  single host)."""
+  return jax.process_index() == 0
+
+
+def sync(name: str) -> None:
+  """Every process waits here for the others (a no-op on a single host)."""
+  if jax.process_count() > 1:
+    multihost_utils.sync_global_devices(name)
+
+
+def broadcast(value):
+  """Process 0's ``value`` (a number or array) on every process."""
+  if jax.process_count() == 1:
+    return value
+  return multihost_utils.broadcast_one_to_all(value)
+
+
+def to_host(tree):
+  """Every leaf as a numpy array holding its whole (global) value, on every process:
+  ``jax.device_get`` on one host; arrays spread over several hosts are all-gathered, which
+  every process must reach with the same tree."""
+  if jax.process_count() == 1:
+    return jax.device_get(tree)
+
+  def gather(x):
+    if isinstance(x, jax.Array) and not x.is_fully_addressable:
+      return np.asarray(multihost_utils.process_allgather(x, tiled=True))
+    return jax.device_get(x)
+
+  return jax.tree.map(gather, tree)
 
 
 def device_count(requested: int | None) -> int:

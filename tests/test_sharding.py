@@ -1,9 +1,12 @@
 """A sweep sharded over 4 (fake CPU) devices equals the unsharded sweep, run by run, and
-its state is laid out over the 4 devices. XLA's device count is fixed when jax starts, so
-this runs in a subprocess with --xla_force_host_platform_device_count=4."""
+its state is laid out over the 4 devices; the same sweep run by two processes of two
+devices each (``--distributed``, as on two hosts) gives the same results, and process 0
+alone writes the run directory. XLA's device count is fixed when jax starts, so these run
+in subprocesses with --xla_force_host_platform_device_count."""
 
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -24,14 +27,14 @@ from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
 
 out = Path(sys.argv[1])
 result = {}
-# 1. run.py's path: 3 runs (padded to 4 on 4 devices) against the same 3 runs on 1 device.
-for devices in (1, 4):
-  cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
-                  total_steps=20480, eval_episodes=8, devices=devices,
-                  out=out / f"d{devices}", force=True)
-  path = runner.run(cfg)
-  result[f"returns_{devices}"] = [r["return_mean"] for r in
-                                  json.loads((path / "eval.json").read_text())["runs"]]
+# 1. run.py's path on 1 device: the reference of the 4-device run HOST's two processes make
+# (the same 3 runs, padded to 4; run.py's path over 4 devices of one process is the same
+# code less the gathering, checked there).
+cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
+                total_steps=20480, eval_episodes=8, devices=1, out=out / "d1", force=True)
+path = runner.run(cfg)
+result["returns_1"] = [r["return_mean"] for r in
+                       json.loads((path / "eval.json").read_text())["runs"]]
 
 # 2. the layout: a 4-seed PPO sweep, sharded, keeps every state leaf spread over 4 devices.
 raw = PointMass()
@@ -57,22 +60,80 @@ print("RESULT " + json.dumps(result))
 '''
 
 
-def test_sharded_sweep_equals_unsharded_and_spans_four_devices(tmp_path):
+# One process of a two-process run (argv: process id, coordinator port, run directory).
+HOST = r'''
+import json, sys
+from pathlib import Path
+import jax
+from cgail_jax import runner
+from cgail_jax.config import RunConfig
+pid, port, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
+cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
+                total_steps=20480, eval_episodes=8, out=out, force=True, distributed=True,
+                coordinator_address=f"localhost:{port}", num_processes=2, process_id=pid)
+runner.run(cfg)
+print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
+                              "local": jax.local_device_count()}))
+'''
+
+
+def _env(devices: int) -> dict:
   flags = os.environ.get("XLA_FLAGS", "")  # conftest's cheap-compile flags, kept
-  env = dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count=4",
-             JAX_PLATFORMS="cpu", PYTHONPATH=str(ROOT))
-  proc = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp_path)], capture_output=True,
-                        text=True, env=env, cwd=tmp_path, timeout=600)
+  return dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count={devices}",
+              JAX_PLATFORMS="cpu", PYTHONPATH=str(ROOT))
+
+
+def _result(stdout: str) -> dict:
+  line = [l for l in stdout.splitlines() if l.startswith("RESULT ")][-1]
+  return json.loads(line[len("RESULT "):])
+
+
+@pytest.fixture(scope="module")
+def one_host(tmp_path_factory):
+  """SCRIPT's results: the sweep on 1 and on 4 devices of one process, and the layouts."""
+  tmp = tmp_path_factory.mktemp("sharding")
+  proc = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp)], capture_output=True,
+                        text=True, env=_env(4), cwd=tmp, timeout=600)
   assert proc.returncode == 0, proc.stderr[-3000:]
-  line = [l for l in proc.stdout.splitlines() if l.startswith("RESULT ")][-1]
-  result = json.loads(line[len("RESULT "):])
-  one, four = result["returns_1"], result["returns_4"]
-  assert len(one) == len(four) == 3  # the padding run is dropped
-  for a, b in zip(one, four):
-    assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one, four)
+  return _result(proc.stdout)
+
+
+def test_sharded_sweep_equals_unsharded_and_spans_four_devices(one_host):
+  result = one_host
   assert result["devices_per_leaf"] == [4]
   assert result["max_param_diff"] < 1e-4
   assert result["env_leaf_devices"] == 4
+
+
+def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host, tmp_path):
+  with socket.socket() as s:  # a free port for the coordinator
+    s.bind(("localhost", 0))
+    port = s.getsockname()[1]
+  out = tmp_path / "run"
+  procs = [subprocess.Popen([sys.executable, "-c", HOST, str(pid), str(port), str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(2), cwd=tmp_path) for pid in (0, 1)]
+  try:
+    outputs = [p.communicate(timeout=600) for p in procs]
+  finally:
+    for p in procs:
+      p.kill()
+  for p, (_, err) in zip(procs, outputs):
+    assert p.returncode == 0, err[-3000:]
+  for _, (stdout, _) in zip(procs, outputs):
+    assert _result(stdout) == {"processes": 2, "devices": 4, "local": 2}
+  # process 0 alone prints the results and writes the run directory
+  assert "pointmass cgail k=10 seed=0" in outputs[0][0]
+  assert "pointmass cgail" not in outputs[1][0]
+  report = json.loads((out / "eval.json").read_text())
+  assert report["device"] == "4x cpu (cpu) over 2 processes"
+  rows = (out / "metrics.csv").read_text().splitlines()
+  assert len(rows) == 2 and rows[0].startswith("env_steps,"), rows[:3]  # a header, 1 chunk
+  assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["chunk_000001"]
+  two_hosts = [r["return_mean"] for r in report["runs"]]
+  assert len(two_hosts) == len(one_host["returns_1"]) == 3  # the padding run is dropped
+  for a, b in zip(one_host["returns_1"], two_hosts):
+    assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one_host["returns_1"], two_hosts)
 
 
 def test_one_run_whose_envs_do_not_divide_over_the_devices_is_refused():
@@ -82,3 +143,14 @@ def test_one_run_whose_envs_do_not_divide_over_the_devices_is_refused():
   sharding.check_env_split(1, 8, 4)   # divides
   sharding.check_env_split(3, 6, 4)   # a sweep splits runs, not environments
   sharding.check_env_split(1, 6, 1)   # one device
+
+
+def test_cluster_flags_are_checked_before_jax_distributed_starts():
+  from cgail_jax import sharding
+  from cgail_jax.config import RunConfig
+  with pytest.raises(ValueError, match="go together"):
+    sharding.initialize("localhost:1234", None, 0)
+  with pytest.raises(ValueError, match=r"--process-id 2: must be in \[0, 2\)"):
+    sharding.initialize("localhost:1234", 2, 2)
+  with pytest.raises(ValueError, match="need --distributed"):
+    RunConfig(env="pointmass", num_processes=2).validate()
