@@ -30,13 +30,18 @@ from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 AXIS = "runs"
+_joined = False  # whether this process has joined a multi-host run (``initialize``)
 
 
 def initialize(coordinator_address: str | None, num_processes: int | None,
                process_id: int | None) -> None:
   """Joins this process to a multi-host run (``jax.distributed.initialize``): on SLURM, Open
   MPI or a TPU pod it finds the cluster itself when the three are None; elsewhere every
-  host passes the coordinator's ``host:port``, the process count and its own index."""
+  host passes the coordinator's ``host:port``, the process count and its own index. A
+  process joins once: a second call (another run in the same process) does nothing."""
+  global _joined
+  if _joined:
+    return
   given = [v is not None for v in (coordinator_address, num_processes, process_id)]
   if any(given) and not all(given):
     raise ValueError("--coordinator-address, --num-processes and --process-id go together "
@@ -45,6 +50,7 @@ def initialize(coordinator_address: str | None, num_processes: int | None,
     raise ValueError(f"--process-id {process_id}: must be in [0, {num_processes})")
   jax.distributed.initialize(coordinator_address=coordinator_address,
                              num_processes=num_processes, process_id=process_id)
+  _joined = True
 
 
 def is_main() -> bool:

@@ -1,7 +1,7 @@
 """A sweep sharded over 4 (fake CPU) devices equals the unsharded sweep, run by run, and
 its state is laid out over the 4 devices; the same sweep run by two processes of two
-devices each (``--distributed``, as on two hosts) gives the same results, and process 0
-alone writes the run directory. XLA's device count is fixed when jax starts, so these run
+devices each (``--distributed``, as on two hosts) gives the same results, process 0 alone
+writes the run directory, and both resume from it. XLA's device count is fixed when jax starts, so these run
 in subprocesses with --xla_force_host_platform_device_count."""
 
 import json
@@ -34,6 +34,10 @@ cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
                 total_steps=20480, eval_episodes=8, devices=1, out=out / "d1", force=True)
 path = runner.run(cfg)
 result["returns_1"] = [r["return_mean"] for r in
+                       json.loads((path / "eval.json").read_text())["runs"]]
+# resumed when done, it evaluates its checkpoint again, on the next evaluation's episodes
+runner.run(RunConfig(env="pointmass", resume=path))
+result["resumed_1"] = [r["return_mean"] for r in
                        json.loads((path / "eval.json").read_text())["runs"]]
 
 # 2. the layout: a 4-seed PPO sweep, sharded, keeps every state leaf spread over 4 devices.
@@ -68,12 +72,16 @@ import jax
 from cgail_jax import runner
 from cgail_jax.config import RunConfig
 pid, port, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
+cluster = dict(distributed=True, coordinator_address=f"localhost:{port}", num_processes=2,
+               process_id=pid)
 cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
-                total_steps=20480, eval_episodes=8, out=out, force=True, distributed=True,
-                coordinator_address=f"localhost:{port}", num_processes=2, process_id=pid)
+                total_steps=20480, eval_episodes=8, out=out, force=True, **cluster)
 runner.run(cfg)
+first = json.loads((out / "eval.json").read_text())["runs"] if pid == 0 else None
+# --resume of the finished run: both processes restore its checkpoint and evaluate it again
+runner.run(RunConfig(env="pointmass", resume=out, **cluster))
 print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
-                              "local": jax.local_device_count()}))
+                              "local": jax.local_device_count(), "first_runs": first}))
 '''
 
 
@@ -120,8 +128,10 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host
       p.kill()
   for p, (_, err) in zip(procs, outputs):
     assert p.returncode == 0, err[-3000:]
-  for _, (stdout, _) in zip(procs, outputs):
-    assert _result(stdout) == {"processes": 2, "devices": 4, "local": 2}
+  results = [_result(stdout) for stdout, _ in outputs]
+  for r in results:
+    assert {k: r[k] for k in ("processes", "devices", "local")} == {
+        "processes": 2, "devices": 4, "local": 2}
   # process 0 alone prints the results and writes the run directory
   assert "pointmass cgail k=10 seed=0" in outputs[0][0]
   assert "pointmass cgail" not in outputs[1][0]
@@ -130,10 +140,12 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host
   rows = (out / "metrics.csv").read_text().splitlines()
   assert len(rows) == 2 and rows[0].startswith("env_steps,"), rows[:3]  # a header, 1 chunk
   assert sorted(p.name for p in (out / "checkpoints").iterdir()) == ["chunk_000001"]
-  two_hosts = [r["return_mean"] for r in report["runs"]]
+  two_hosts = [r["return_mean"] for r in results[0]["first_runs"]]
+  resumed = [r["return_mean"] for r in report["runs"]]  # eval.json's last writer: the resume
   assert len(two_hosts) == len(one_host["returns_1"]) == 3  # the padding run is dropped
-  for a, b in zip(one_host["returns_1"], two_hosts):
-    assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one_host["returns_1"], two_hosts)
+  for one, two in ((one_host["returns_1"], two_hosts), (one_host["resumed_1"], resumed)):
+    for a, b in zip(one, two):
+      assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one, two)
 
 
 def test_one_run_whose_envs_do_not_divide_over_the_devices_is_refused():
