@@ -48,8 +48,15 @@ def initialize(coordinator_address: str | None, num_processes: int | None,
                      "(or none of them, where JAX finds the cluster itself)")
   if num_processes is not None and not 0 <= process_id < num_processes:
     raise ValueError(f"--process-id {process_id}: must be in [0, {num_processes})")
-  jax.distributed.initialize(coordinator_address=coordinator_address,
-                             num_processes=num_processes, process_id=process_id)
+  try:
+    jax.distributed.initialize(coordinator_address=coordinator_address,
+                               num_processes=num_processes, process_id=process_id)
+  except ValueError as e:
+    if any(given):
+      raise
+    raise ValueError(f"--distributed: JAX found no cluster here (SLURM, Open MPI, TPU); pass "
+                     f"--coordinator-address, --num-processes and --process-id (jax: {e})"
+                     ) from e
   _joined = True
 
 
