@@ -49,10 +49,11 @@ class RunDir:
   @classmethod
   def create(cls, path, config: dict, force: bool = False) -> "RunDir":
     path = Path(path)
-    exists = path.exists() and any(path.iterdir())
-    if exists and not force:  # every process sees it before process 0 writes anything
+    # On several hosts process 0's view decides for all (a folder only one host saw would
+    # stop one process and leave the others waiting for it).
+    exists = bool(sharding.broadcast(np.int32(path.exists() and any(path.iterdir()))))
+    if exists and not force:
       raise RunError(f"{path}: run directory already exists (pass --force to replace it)")
-    sync("run directory checked")
     if sharding.is_main():
       if exists:
         shutil.rmtree(path)
