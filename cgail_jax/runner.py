@@ -264,9 +264,10 @@ def run(cfg: RunConfig) -> Path:
   sharding.check_env_split(len(pairs), alg.num_envs, num_devices)
 
   if resume is None:
-    # On several hosts the name is process 0's clock's, or each would pick its own.
-    stamp = cli.timestamp(float(sharding.broadcast(np.float64(time.time()))))
-    out = cfg.out or Path("runs") / f"{cfg.env}-{cfg.algo}-{stamp}"
+    out = cfg.out
+    if out is None:  # on several hosts process 0's clock names it, or each would pick its own
+      stamp = cli.timestamp(float(sharding.broadcast(np.float64(time.time()))))
+      out = Path("runs") / f"{cfg.env}-{cfg.algo}-{stamp}"
     run_dir = runs.RunDir.create(out, {
         "args": config_record(cfg), "runs": labels, "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,

@@ -59,7 +59,7 @@ class RunDir:
         shutil.rmtree(path)
       path.mkdir(parents=True, exist_ok=True)
       checkpoint.write_json(path / CONFIG, config)
-    sync("run directory created")
+    sharding.sync("cgail_jax: run directory created")
     return cls(path)
 
   @classmethod
@@ -100,7 +100,7 @@ class RunDir:
       (target / "done").write_text(str(time.time()))  # marks the checkpoint complete
       for _, old in self.checkpoints()[:-KEEP_CHECKPOINTS]:
         shutil.rmtree(old)
-    sync(f"checkpoint {chunk} saved")
+    sharding.sync(f"cgail_jax: checkpoint {chunk} saved")
 
   def restore_checkpoint(self, template: Any) -> tuple[int, Any]:
     latest = self.latest_checkpoint()
@@ -112,10 +112,6 @@ class RunDir:
   def write_json(self, name: str, obj: Any) -> None:
     if sharding.is_main():
       checkpoint.write_json(self.path / name, obj)
-
-
-def sync(what: str) -> None:
-  sharding.sync(f"cgail_jax: {what}")
 
 
 class MetricsLogger:

@@ -1,8 +1,9 @@
 """A sweep sharded over 4 (fake CPU) devices equals the unsharded sweep, run by run, and
 its state is laid out over the 4 devices; the same sweep run by two processes of two
-devices each (``--distributed``, as on two hosts) gives the same results, process 0 alone
-writes the run directory, and both resume from it. XLA's device count is fixed when jax starts, so these run
-in subprocesses with --xla_force_host_platform_device_count."""
+devices each (``--distributed``, as on two hosts) gives the same results as on one device,
+process 0 alone writes the run directory, and both resume from it. XLA's device count is
+fixed when jax starts, so these run in subprocesses with
+--xla_force_host_platform_device_count."""
 
 import json
 import os
@@ -98,7 +99,7 @@ def _result(stdout: str) -> dict:
 
 @pytest.fixture(scope="module")
 def one_host(tmp_path_factory):
-  """SCRIPT's results: the sweep on 1 and on 4 devices of one process, and the layouts."""
+  """SCRIPT's results: the run.py sweep on 1 device (and its resume), the 4-device layouts."""
   tmp = tmp_path_factory.mktemp("sharding")
   proc = subprocess.run([sys.executable, "-c", SCRIPT, str(tmp)], capture_output=True,
                         text=True, env=_env(4), cwd=tmp, timeout=600)
