@@ -16,6 +16,14 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 
+# The sweep SCRIPT's one-process reference and HOST's two processes both run, spelled once.
+# Two PPO iterations of 1280 steps: the programs differ in float order (1 device or 4, one
+# process or two, the core count), and training grows that; at 16 iterations on one core a
+# resumed return was 0.65% off (2026-12-17), at 2 the runs' parameters agree to ~5e-6 and
+# their returns to ~2e-5.
+SWEEP = ('env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1, total_steps=2560, '
+         'eval_episodes=8')
+
 SCRIPT = r'''
 import json, sys
 from pathlib import Path
@@ -30,12 +38,8 @@ out = Path(sys.argv[1])
 result = {}
 # 1. run.py's path on 1 device: the reference of the 4-device run HOST's two processes make
 # (the same 3 runs, padded to 4; run.py's path over 4 devices of one process is the same
-# code less the gathering, checked there). Two PPO iterations of 1280 steps: the programs
-# differ in float order (1 device or 4, one process or two, the core count), and training
-# grows that; at 16 iterations on one core a resumed return was 0.65% off (2026-12-17),
-# at 2 the runs' parameters agree to ~5e-6 and their returns to ~2e-5.
-cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
-                total_steps=2560, eval_episodes=8, devices=1, out=out / "d1", force=True)
+# code less the gathering, checked there).
+cfg = RunConfig(@SWEEP@, devices=1, out=out / "d1", force=True)
 path = runner.run(cfg)
 result["returns_1"] = [r["return_mean"] for r in
                        json.loads((path / "eval.json").read_text())["runs"]]
@@ -65,7 +69,7 @@ result["max_param_diff"] = float(max(jnp.max(jnp.abs(a - b)) for a, b in
 one = sharding.place_state(jax.tree.map(lambda x: x[:1], state), mesh, 1)
 result["env_leaf_devices"] = len(jax.tree.leaves(one.env_state)[0].sharding.device_set)
 print("RESULT " + json.dumps(result))
-'''
+'''.replace("@SWEEP@", SWEEP)
 
 
 # One process of a two-process run (argv: process id, coordinator port, run directory).
@@ -78,15 +82,14 @@ from cgail_jax.config import RunConfig
 pid, port, out = int(sys.argv[1]), sys.argv[2], Path(sys.argv[3])
 cluster = dict(distributed=True, coordinator_address=f"localhost:{port}", num_processes=2,
                process_id=pid)
-cfg = RunConfig(env="pointmass", algo="cgail", k="0,1,10", seeds=1, chunks=1,
-                total_steps=2560, eval_episodes=8, out=out, force=True, **cluster)
+cfg = RunConfig(@SWEEP@, out=out, force=True, **cluster)
 runner.run(cfg)
 first = json.loads((out / "eval.json").read_text())["runs"] if pid == 0 else None
 # --resume of the finished run: both processes restore its checkpoint and evaluate it again
 runner.run(RunConfig(env="pointmass", resume=out, **cluster))
 print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
                               "local": jax.local_device_count(), "first_runs": first}))
-'''
+'''.replace("@SWEEP@", SWEEP)
 
 
 def _env(devices: int) -> dict:
