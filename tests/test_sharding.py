@@ -1,7 +1,8 @@
 """A sweep sharded over 4 (fake CPU) devices equals the unsharded sweep, run by run, and
 its state is laid out over the 4 devices; the same sweep run by two processes of two
 devices each (``--distributed``, as on two hosts) gives the same results as on one device,
-process 0 alone writes the run directory, and both resume from it. XLA's device count is
+process 0 alone writes the run directory, and both resume from it; every process of such a
+run builds an MJX task on its own device and jits it. XLA's device count is
 fixed when jax starts, so these run in subprocesses with
 --xla_force_host_platform_device_count."""
 
@@ -92,6 +93,22 @@ print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(j
 '''.replace("@SWEEP@", SWEEP)
 
 
+# One process of a two-process run that builds an MJX task and jits its reset (argv:
+# process id, coordinator port).
+MJX_HOST = r'''
+import json, sys
+import jax, numpy as np
+from cgail_jax import envs, sharding
+sharding.initialize(f"localhost:{sys.argv[2]}", 2, int(sys.argv[1]))
+env = envs.make("swimmer")
+arrays = [x for x in jax.tree_util.tree_leaves(env.sys) if isinstance(x, jax.Array)]
+obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
+print("RESULT " + json.dumps({"arrays": len(arrays),
+                              "addressable": sum(x.is_fully_addressable for x in arrays),
+                              "obs": np.asarray(obs).tolist()}))
+'''
+
+
 def _env(devices: int) -> dict:
   flags = os.environ.get("XLA_FLAGS", "")  # conftest's cheap-compile flags, kept
   return dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count={devices}",
@@ -101,6 +118,25 @@ def _env(devices: int) -> dict:
 def _result(stdout: str) -> dict:
   line = [l for l in stdout.splitlines() if l.startswith("RESULT ")][-1]
   return json.loads(line[len("RESULT "):])
+
+
+def _two_processes(script: str, cwd: Path, devices: int, *args: str) -> list[tuple]:
+  """(stdout, stderr) of ``script`` run as processes 0 and 1 of a two-process run, each
+  with ``devices`` CPU devices; argv: process id, coordinator port, ``args``."""
+  with socket.socket() as s:  # a free port for the coordinator
+    s.bind(("localhost", 0))
+    port = s.getsockname()[1]
+  procs = [subprocess.Popen([sys.executable, "-c", script, str(pid), str(port), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=_env(devices), cwd=cwd) for pid in (0, 1)]
+  try:
+    outputs = [p.communicate(timeout=600) for p in procs]
+  finally:
+    for p in procs:
+      p.kill()
+  for p, (_, err) in zip(procs, outputs):
+    assert p.returncode == 0, err[-3000:]
+  return outputs
 
 
 @pytest.fixture(scope="module")
@@ -121,20 +157,8 @@ def test_sharded_sweep_equals_unsharded_and_spans_four_devices(one_host):
 
 
 def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host, tmp_path):
-  with socket.socket() as s:  # a free port for the coordinator
-    s.bind(("localhost", 0))
-    port = s.getsockname()[1]
   out = tmp_path / "run"
-  procs = [subprocess.Popen([sys.executable, "-c", HOST, str(pid), str(port), str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=_env(2), cwd=tmp_path) for pid in (0, 1)]
-  try:
-    outputs = [p.communicate(timeout=600) for p in procs]
-  finally:
-    for p in procs:
-      p.kill()
-  for p, (_, err) in zip(procs, outputs):
-    assert p.returncode == 0, err[-3000:]
+  outputs = _two_processes(HOST, tmp_path, 2, str(out))
   results = [_result(stdout) for stdout, _ in outputs]
   for r in results:
     assert {k: r[k] for k in ("processes", "devices", "local")} == {
@@ -153,6 +177,16 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host
   for one, two in ((one_host["returns_1"], two_hosts), (one_host["resumed_1"], resumed)):
     for a, b in zip(one, two):
       assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one, two)
+
+
+def test_every_process_of_a_two_process_run_builds_and_jits_an_mjx_task(tmp_path):
+  # mjx.put_model puts a model on jax.devices()[0], process 0's device: process 1 could not
+  # address it, and its jit of the env failed (found 2026-12-18 on halfcheetah).
+  results = [_result(out) for out, _ in _two_processes(MJX_HOST, tmp_path, 1)]
+  for r in results:
+    assert r["arrays"] > 0 and r["addressable"] == r["arrays"], r
+    assert len(r["obs"]) == 8 and all(abs(x) < 1e3 for x in r["obs"])
+  assert results[0]["obs"] == results[1]["obs"]
 
 
 def test_one_run_whose_envs_do_not_divide_over_the_devices_is_refused():

@@ -13,9 +13,11 @@ from __future__ import annotations
 import dataclasses
 from typing import Callable
 
+import jax
 from brax.envs import ant, half_cheetah, hopper, walker2d
 from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers import training as brax_training
+from mujoco import mjx
 
 from cgail_jax.envs import solver as solver_lib
 from cgail_jax.envs.probe import PointMass
@@ -82,8 +84,28 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
   else:
     env = spec.constructor(backend="mjx")
   chosen = solver_lib.resolve(name, settings)
-  env.sys = solver_lib.apply(env.sys, chosen)
+  env.sys = solver_lib.apply(on_local_device(env.sys), chosen)
   return env
+
+
+def on_local_device(sys):
+  """``sys`` with its MJX model arrays on this process's first device.
+
+  ``mjx.put_model`` (which brax's ``mjcf.load`` calls) puts the model on ``jax.devices()[0]``,
+  which in a multi-process run (``--distributed``) is process 0's device: every other process
+  would close over arrays it cannot address, and its first ``jit`` fails (nor can it copy
+  them: the CPU backend has no cross-host transfers). So a process other than 0 puts the
+  model again, on its own device, and takes those arrays in place of the ones it cannot
+  address; arrays the env replaced since (its own timestep, say) are its own already. On
+  one process this returns ``sys`` as it is.
+  """
+  if jax.process_count() == 1:
+    return sys
+  local = mjx.put_model(sys.mj_model, device=jax.local_devices()[0])
+  fresh = sys.replace(**local.__dict__)
+  return jax.tree_util.tree_map(
+      lambda old, new: new if isinstance(old, jax.Array) and not old.is_fully_addressable
+      else old, sys, fresh)
 
 
 class FinalObsWrapper(Wrapper):
