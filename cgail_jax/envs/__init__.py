@@ -96,16 +96,17 @@ def on_local_device(sys):
   would close over arrays it cannot address, and its first ``jit`` fails (nor can it copy
   them: the CPU backend has no cross-host transfers). So a process other than 0 puts the
   model again, on its own device, and takes those arrays in place of the ones it cannot
-  address; arrays the env replaced since (its own timestep, say) are its own already. On
-  one process this returns ``sys`` as it is.
+  address; arrays the env replaced since (its own timestep, say) are its own already. Where
+  every array is addressable (one process, or process 0) this returns ``sys`` as it is.
   """
-  if jax.process_count() == 1:
+  def foreign(x):
+    return isinstance(x, jax.Array) and not x.is_fully_addressable
+
+  if not any(foreign(x) for x in jax.tree_util.tree_leaves(sys)):
     return sys
   local = mjx.put_model(sys.mj_model, device=jax.local_devices()[0])
   fresh = sys.replace(**local.__dict__)
-  return jax.tree_util.tree_map(
-      lambda old, new: new if isinstance(old, jax.Array) and not old.is_fully_addressable
-      else old, sys, fresh)
+  return jax.tree_util.tree_map(lambda old, new: new if foreign(old) else old, sys, fresh)
 
 
 class FinalObsWrapper(Wrapper):
