@@ -236,15 +236,21 @@ def check(args: Args) -> ExpertRun:
 
 def summarize(run: ExpertRun, curve: list, expert_eval: dict) -> dict:
   """brax's best evaluation, its evaluation nearest the expert's selected steps and its
-  last, against the expert's re-evaluation."""
+  last, against the expert's re-evaluation. A brax run stopped short of the expert's
+  selected steps (``--total-steps`` below them) has no evaluation at that step count: its
+  entries are None, and its best is only brax at a smaller budget."""
   trained = [p for p in curve if p[0] > 0] or curve
   best = max(trained, key=lambda p: p[1])
-  at_expert = min(curve, key=lambda p: (abs(p[0] - run.selected_steps), -p[0]))
   point = lambda p: {"steps": p[0], "mean": p[1], "std": p[2], "mean_length": p[3]}
-  return {"brax_best": point(best), "brax_at_expert_steps": point(at_expert),
+  at_expert = None
+  if curve[-1][0] >= run.selected_steps:
+    at_expert = min(curve, key=lambda p: (abs(p[0] - run.selected_steps), -p[0]))
+  return {"brax_best": point(best),
+          "brax_at_expert_steps": None if at_expert is None else point(at_expert),
           "brax_last": point(curve[-1]), "expert": expert_eval,
           "expert_minus_brax_best": expert_eval["mean"] - best[1],
-          "expert_minus_brax_at_expert_steps": expert_eval["mean"] - at_expert[1]}
+          "expert_minus_brax_at_expert_steps":
+              None if at_expert is None else expert_eval["mean"] - at_expert[1]}
 
 
 def cpu_cores() -> int:
@@ -264,6 +270,19 @@ def selection_note(run: ExpertRun) -> str:
           f"evaluation at the same step count is the matching number; its best is given too.")
 
 
+def difference_note(run: ExpertRun, summary: dict) -> str:
+  """Expert minus brax, and which brax number is the fair one."""
+  last = summary["brax_last"]["steps"]
+  if summary["brax_at_expert_steps"] is None:
+    return (f"brax ran {last:,} env steps, short of the expert's selected {run.selected_steps:,}"
+            f" (--total-steps): this is brax at a partial budget against the expert at its "
+            f"whole one, not a comparison at the same step count. Expert minus brax's best: "
+            f"{summary['expert_minus_brax_best']:+.1f}.")
+  return (f"Expert minus brax: {summary['expert_minus_brax_best']:+.1f} against brax's best, "
+          f"{summary['expert_minus_brax_at_expert_steps']:+.1f} against brax at the expert's "
+          f"step count.\n\n{selection_note(run)}")
+
+
 def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) -> str:
   ms = lambda d: f"{d['mean']:.1f} ± {d['std']:.1f}"
   rows = [[f"{s:,}", f"{m:.1f} ± {sd:.1f}", f"{n:.0f}",
@@ -276,8 +295,10 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
   out += "\n\n" + common.markdown_table(["what", "env steps", "return (mean ± std)"], [
       ["brax PPO, best evaluation", f"{best['steps']:,}", ms(best)],
       ["brax PPO, at the expert's selected step count"
-       + ("" if at["steps"] == run.selected_steps else " (the nearest evaluation)"),
-       f"{at['steps']:,}", ms(at)],
+       + ("" if at is None or at["steps"] == run.selected_steps
+          else " (the nearest evaluation)"),
+       f"{run.selected_steps:,}" if at is None else f"{at['steps']:,}",
+       "not reached" if at is None else ms(at)],
       ["brax PPO, last evaluation", f"{summary['brax_last']['steps']:,}",
        ms(summary["brax_last"])],
       ["brax PPO, last policy, evaluated here on the expert's episodes",
@@ -296,11 +317,8 @@ def table(run: ExpertRun, curve: list, summary: dict, brax: dict, args: Args) ->
       f"\n\nEvery return: {args.eval_episodes} episodes of deterministic actions (brax: "
       f"num_eval_envs, deterministic_eval; the expert: its mean action, fresh episodes, key "
       f"{30_000 + args.seed}; brax's last policy is also evaluated that way, on the same "
-      f"episodes, to check that both evaluations measure the same thing). Expert minus "
-      f"brax: {summary['expert_minus_brax_best']:+.1f} "
-      f"against brax's best, {summary['expert_minus_brax_at_expert_steps']:+.1f} against "
-      f"brax at the expert's step count.\n\n"
-      f"{selection_note(run)}\n\n"
+      f"episodes, to check that both evaluations measure the same thing). "
+      f"{difference_note(run, summary)}\n\n"
       f"Expert: `{run.info['command']}` (commit {run.info.get('commit')}, "
       f"{run.info.get('device')}); {run.chunks} chunks of {run.chunk_steps:,} env steps, "
       f"{run.total_steps:,} in all. brax: the same env (`cgail_jax.envs.make({run.task!r})` "

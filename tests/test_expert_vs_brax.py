@@ -73,8 +73,33 @@ def test_a_tiny_pointmass_run_gives_finite_numbers_and_a_table(script, tmp_path,
   # the probe's expert heads for the origin: near its optimum (1000 less the approach)
   assert data["expert"]["mean"] > 900 and data["expert"]["mean_length"] == 1000
   text = md.read_text()
-  assert "shipped expert, re-evaluated here" in text and "(the nearest evaluation)" in text
+  assert "shipped expert, re-evaluated here" in text
+  # 2560 steps stop short of the expert's selected step count: no number stands for it
+  assert data["brax_at_expert_steps"] is None is data["expert_minus_brax_at_expert_steps"]
+  assert "| not reached |" in text and "short of the expert's selected" in text
+  assert "(the nearest evaluation)" not in text
   assert data["command"].startswith("python ")
+
+
+def test_brax_at_the_expert_steps_is_the_nearest_evaluation_only_once_reached(script):
+  run = script.expert_run("pointmass")
+  s, expert = run.selected_steps, {"mean": 900.0, "std": 1.0}
+  point = lambda steps, mean: [steps, mean, 2.0, 1000.0]
+  # evaluations straddle the selected steps: the nearer one stands for them, the later on a tie
+  curve = [point(0, 1.0), point(s - 300, 50.0), point(s + 100, 60.0), point(2 * s, 40.0)]
+  summary = script.summarize(run, curve, expert)
+  assert summary["brax_at_expert_steps"]["steps"] == s + 100
+  assert summary["expert_minus_brax_at_expert_steps"] == 840.0
+  assert summary["brax_best"]["mean"] == 60.0 and summary["brax_last"]["steps"] == 2 * s
+  tie = script.summarize(run, [point(0, 1.0), point(s - 5, 7.0), point(s + 5, 8.0)], expert)
+  assert tie["brax_at_expert_steps"]["steps"] == s + 5
+  assert "against brax at the expert's step count" in script.difference_note(run, summary)
+  # a run that stopped before them: its best is not brax at the expert's budget
+  short = script.summarize(run, curve[:2], expert)
+  assert short["brax_at_expert_steps"] is None
+  assert short["expert_minus_brax_best"] == 850.0
+  note = script.difference_note(run, short)
+  assert f"brax ran {s - 300:,} env steps, short of the expert's selected {s:,}" in note
 
 
 @pytest.mark.parametrize("changes, message", [
