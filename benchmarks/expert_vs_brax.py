@@ -48,7 +48,6 @@ import common  # noqa: E402
 import train_expert  # noqa: E402
 
 from cgail_jax import checkpoint, cli, envs, evaluation, experts  # noqa: E402
-from cgail_jax.envs import solver as solver_lib  # noqa: E402
 
 
 @dataclasses.dataclass
@@ -90,8 +89,7 @@ class ExpertRun:
 
   @property
   def solver_settings(self):
-    recorded = self.info.get("solver_settings")
-    return "tuned" if recorded is None else solver_lib.SolverSettings(**recorded)
+    return experts.recorded_solver_settings(self.info)
 
 
 def expert_run(task: str, directory: Path | None = None) -> ExpertRun:

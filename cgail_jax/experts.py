@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 
 from cgail_jax import checkpoint, envs, evaluation, networks
+from cgail_jax.envs import solver as solver_lib
 from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo import PPOConfig, PPOHParams
 
@@ -107,6 +108,13 @@ def ppo_config(task: str, preset: str = "recipe") -> PPOConfig:
   return dataclasses.replace(config, **BRAX_PPO) if preset == "brax" else config
 
 
+def recorded_solver_settings(info: dict) -> "str | solver_lib.SolverSettings":
+  """The MJX solver settings an expert trained under (expert.json's ``solver_settings``),
+  for ``envs.make``; "tuned" where expert.json has none (written before they were recorded)."""
+  recorded = info.get("solver_settings")
+  return solver_lib.SolverSettings(**recorded) if recorded else "tuned"
+
+
 @dataclasses.dataclass(frozen=True)
 class Expert:
   """A trained policy that can be queried on device."""
@@ -122,6 +130,10 @@ class Expert:
     """The normalised observations' clip it trained with (``PPOConfig.obs_clip``; absent
     from expert.json: written before it was an option, when every expert clipped at 10)."""
     return self.info.get("obs_clip", OBS_CLIP)
+
+  @property
+  def solver_settings(self) -> "str | solver_lib.SolverSettings":
+    return recorded_solver_settings(self.info)
 
   def policy_fn(self, deterministic: bool = True) -> evaluation.PolicyFn:
     return evaluation.gaussian_policy_fn(self.actor_critic, self.policy_params,

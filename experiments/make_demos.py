@@ -17,7 +17,6 @@ import tyro
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from cgail_jax import cli, demos, envs, evaluation, experts
-from cgail_jax.envs import solver as solver_lib
 
 
 @dataclasses.dataclass
@@ -62,8 +61,7 @@ def main(args: Args) -> None:
       raise FileExistsError(f"{path}: exists (pass --force to replace it)")
   expert = experts.load(args.env, args.expert_dir)
   recorded = expert.info.get("solver_settings")
-  settings = solver_lib.SolverSettings(**recorded) if recorded else "tuned"
-  env = envs.make(args.env, settings)
+  env = envs.make(args.env, expert.solver_settings)
   key_expert, key_random = jax.random.split(jax.random.PRNGKey(args.seed))
   rollout = jax.jit(lambda k: evaluation.rollout_episodes(
       env, expert.policy_fn(deterministic=not args.stochastic), k, args.episodes))

@@ -24,7 +24,6 @@ import tyro
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from cgail_jax import cli, envs, evaluation, experts
-from cgail_jax.envs import solver as solver_lib
 from cgail_jax.normalization import OBS_CLIP, RunningStats
 
 
@@ -57,8 +56,7 @@ def main(args: Args) -> None:
   if not args.clip > 0:
     raise ValueError(f"--clip must be > 0, got {args.clip}")
   expert = experts.load(args.env, args.expert_dir)
-  recorded = expert.info.get("solver_settings")
-  env = envs.make(args.env, solver_lib.SolverSettings(**recorded) if recorded else "tuned")
+  env = envs.make(args.env, expert.solver_settings)
   policies = [("expert, sampled actions", expert.policy_fn(deterministic=False)),
               ("expert, mean actions", expert.policy_fn(deterministic=True)),
               ("uniform random actions", evaluation.random_policy_fn(env.action_size))]

@@ -1,10 +1,13 @@
 """experiments/obs_clip_probe.py's count of normalised observations beyond the clip, on
-hand-made observations and statistics."""
+hand-made observations and statistics; the solver settings it (and make_demos.py) rebuilds
+from an expert.json."""
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from cgail_jax import experts
+from cgail_jax.envs import solver as solver_lib
 from cgail_jax.normalization import RunningStats
 from test_train_expert import load_script
 
@@ -30,3 +33,11 @@ def test_a_clip_above_every_entry_counts_nothing():
   obs = np.random.default_rng(0).normal(size=(4, 5, 3))
   c = probe.beyond_clip(obs, np.ones((4, 5)), stats, float(np.abs(obs).max()) + 1e-3)
   assert (c["entries"], c["steps_any"]) == (0.0, 0.0)
+
+
+def test_an_experts_recorded_solver_settings_and_the_default_without_them():
+  recorded = {"solver": "cg", "iterations": 2, "ls_iterations": 6}
+  assert experts.recorded_solver_settings({"solver_settings": recorded}) == \
+      solver_lib.SolverSettings("cg", 2, 6)
+  assert experts.recorded_solver_settings({"solver_settings": None}) == "tuned"
+  assert experts.recorded_solver_settings({}) == "tuned"
