@@ -2,8 +2,8 @@
 
 Our PPO clips (obs - mean) / std to [-10, 10]; brax's does not. This rolls out the expert
 (sampled and mean actions) and the uniform random policy, and counts the observation entries
-and steps beyond the clip under two normalisers: the expert's own, a cumulative one from its
-training, and one fitted to that rollout alone (narrower: it has seen only those states).
+and steps beyond the clip under two normalisers: the expert's own (cumulative over its
+training) and one fitted to that rollout alone (narrower: it has seen only those states).
 Prints a markdown table.
 
   python experiments/obs_clip_probe.py --env ant
@@ -71,10 +71,11 @@ def main(args: Args) -> None:
         jax.random.fold_in(jax.random.PRNGKey(args.seed), i))
     obs, alive = np.asarray(out["obs"][:, :-1]), np.asarray(out["alive"])
     own = RunningStats.create(obs.shape[-1]).update(jnp.asarray(obs[alive > 0]))
+    mean_return = float(out["return"].mean())
     for stats_name, stats in (("the expert's", expert.obs_stats), ("this rollout's", own)):
       c = beyond_clip(obs, alive, stats, args.clip)
       dim = int(np.argmax(c["max_abs"]))
-      print(f"| {name} | {stats_name} | {c['steps']} | {float(out['return'].mean()):.0f} | "
+      print(f"| {name} | {stats_name} | {c['steps']} | {mean_return:.0f} | "
             f"{c['entries']:.2e} | {c['steps_any']:.2e} | {c['max_abs'][dim]:.1f} ({dim}) |",
             flush=True)
 
