@@ -1,40 +1,70 @@
 #!/usr/bin/env bash
 # One GPU job of the imitation-recipe work, every program side by side on one card:
-# run.py's default recipe on Hopper and Swimmer (k = 0, 0.1, 1, 10 x 5 seeds each), and
-# recipe searches at 256 envs on Walker2d, HalfCheetah and Ant (learning rate x clip norm
-# x k in {0, 10} x 2 seeds; two static variants on Walker2d and HalfCheetah).
-#   bash benchmarks/recipe_job.sh SECONDS OUT
+#   bash benchmarks/recipe_job.sh SECONDS OUT [PLAN]
+# PLAN a (default): Ant's expert retrained with brax's PPO choices and Walker2d's under the
+#   current solver, each then rolled out into 64 demos; run.py's default recipe on Hopper
+#   (k = 0, 0.1, 1, 10 x 5 seeds); recipe searches at 256 envs on HalfCheetah, Ant and
+#   Walker2d, above all the generator with brax's PPO choices (HalfCheetah's and Ant's
+#   experts needed them: docs/recipes.md).
+# PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
+#   and run.py's default recipe on Swimmer.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
-# pass it); logs, run files and the search tables are copied to OUT.
+# pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts, demos and the search tables are written under OUT.
 set -u
-if [ $# -ne 2 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]]; then
-  echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]]; then
+  echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|b]" >&2
   exit 2
 fi
-seconds=$1 out=$2
+seconds=$1 out=$2 plan=${3:-a}
 mkdir -p "$out" || exit 2
+out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
-export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.13}
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.1}
 start=$SECONDS
-grid="learning_rate=3e-4,1e-4;max_grad_norm=inf,0.5"
-search() {  # task tag static
-  timeout $((seconds + 60)) python benchmarks/recipe_search.py --env "$1" --tag "$2" \
-    --static "$3" --grid "$grid" --k 0,10 --seeds 2 --total-steps 6000000 --chunks 12 \
-    --eval-episodes 32 --max-seconds "$seconds" > "$out/search_$1_$2.log" 2>&1
-  echo "search $1 $2: exit $? at $((SECONDS - start)) s" >> "$out/job.txt"
+brax="action_squash=tanh,advantages_per_epoch=false,advantages_per_minibatch=true"
+brax="$brax,advantage_estimator=lookahead,truncation=mask,adam_eps=1e-8,policy_out_scale=1.0"
+log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
+search() {  # task tag static grid [demos]
+  local demos=()
+  [ $# -ge 5 ] && demos=(--demos "$5")
+  timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$1" --tag "$2" \
+    --static "num_envs=256,$3" --grid "$4" --k 0,10 --seeds 2 --total-steps 10000000 \
+    --chunks 20 --eval-episodes 32 --max-seconds "$seconds" "${demos[@]}" \
+    > "$out/search_$1_$2.log" 2>&1
+  log "search $1 $2" $?
 }
 default() {  # task
-  timeout $((seconds + 60)) python experiments/run.py --env "$1" --k 0,0.1,1,10 --seeds 5 \
+  timeout $((seconds + 30)) python experiments/run.py --env "$1" --k 0,0.1,1,10 --seeds 5 \
     --max-seconds "$seconds" --out "$out/run_$1" > "$out/run_$1.log" 2>&1
-  echo "run.py $1: exit $? at $((SECONDS - start)) s" >> "$out/job.txt"
+  log "run.py $1" $?
 }
-default hopper &
-default swimmer &
-search walker2d e256 num_envs=256 &
-search walker2d e256_rn_nr_fh num_envs=256,disc_input_norm=running,normalize_reward=true,fixed_horizon=true &
-search halfcheetah e256 num_envs=256 &
-search halfcheetah e256_rn_nr num_envs=256,disc_input_norm=running,normalize_reward=true,fresh_resets=true &
-search ant e256 num_envs=256 &
+expert() {  # task ppo
+  timeout $((seconds + 30)) python experiments/train_expert.py --env "$1" --ppo "$2" \
+    --total-steps 80000000 --chunks 16 --eval-episodes 64 --max-seconds $((seconds - 90)) \
+    --out "$out/expert_run_$1" --save-expert "$out/experts/$1" > "$out/expert_$1.log" 2>&1
+  log "train_expert $1 $2" $?
+  timeout 90 python experiments/make_demos.py --env "$1" --expert-dir "$out/experts/$1" \
+    --episodes 64 --out "$out/demos/$1.npz" >> "$out/expert_$1.log" 2>&1
+  log "make_demos $1" $?
+}
+lr="learning_rate=3e-4,1e-4"
+if [ "$plan" = a ]; then
+  expert ant brax &
+  expert walker2d recipe &
+  default hopper &
+  search halfcheetah brax "$brax" "$lr" &
+  search halfcheetah brax_std02 "$brax,policy_min_std=0.2" "$lr" &
+  search ant brax "$brax" "$lr" &
+  search walker2d brax "$brax" "$lr" &
+  search walker2d rn_nr "disc_input_norm=running,normalize_reward=true" "disc_learning_rate=3e-4,1e-4" &
+else
+  demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
+  default swimmer &
+  search ant brax_new "$brax" "$lr" "$demos/ant.npz" &
+  search walker2d brax_new "$brax" "$lr" "$demos/walker2d.npz" &
+  search walker2d recipe_new "" "$lr" "$demos/walker2d.npz" &
+  search halfcheetah brax_d1e4 "$brax" "disc_learning_rate=1e-4,3e-5" &
+fi
 wait
 cp benchmarks/results/recipe_search_* "$out/" 2>/dev/null
 cat "$out/job.txt"
