@@ -4,12 +4,13 @@
 # PLAN a (default): Ant's expert retrained with brax's PPO choices and Walker2d's under the
 #   current solver, each then rolled out into 64 demos; run.py's default recipe on Hopper
 #   (k = 0, 0.1, 1, 10 x 5 seeds); recipe searches at 256 envs on HalfCheetah, Ant and
-#   Walker2d, above all the generator with brax's PPO choices (HalfCheetah's and Ant's
-#   experts needed them: docs/recipes.md).
+#   Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
+#   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d.
 # PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   and run.py's default recipe on Swimmer.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
-# pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts, demos and the search tables are written under OUT.
+# pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts,
+# demos and the search tables are written under OUT.
 set -u
 if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]]; then
   echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|b]" >&2
@@ -55,14 +56,15 @@ if [ "$plan" = a ]; then
   search halfcheetah brax "$brax" "$lr" &
   search halfcheetah brax_std02 "$brax,policy_min_std=0.2" "$lr" &
   search ant brax "$brax" "$lr" &
-  search walker2d brax "$brax" "$lr" &
+  search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d rn_nr "disc_input_norm=running,normalize_reward=true" "disc_learning_rate=3e-4,1e-4" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default swimmer &
   search ant brax_new "$brax" "$lr" "$demos/ant.npz" &
-  search walker2d brax_new "$brax" "$lr" "$demos/walker2d.npz" &
-  search walker2d recipe_new "" "$lr" "$demos/walker2d.npz" &
+  search walker2d e256_new "" "disc_learning_rate=3e-4,1e-4" "$demos/walker2d.npz" &
+  search walker2d rn_nr_new "disc_input_norm=running,normalize_reward=true" \
+    "disc_learning_rate=3e-4,1e-4" "$demos/walker2d.npz" &
   search halfcheetah brax_d1e4 "$brax" "disc_learning_rate=1e-4,3e-5" &
 fi
 wait
