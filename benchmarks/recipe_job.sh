@@ -54,7 +54,7 @@ if [ "$plan" = a ]; then
   expert walker2d recipe &
   default hopper &
   search halfcheetah brax "$brax" "$lr" &
-  search halfcheetah brax_std02 "$brax,policy_min_std=0.2" "$lr" &
+  search halfcheetah brax_logit "$brax,reward=logit" "$lr" &
   search ant brax "$brax" "$lr" &
   search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d rn_nr "disc_input_norm=running,normalize_reward=true" "disc_learning_rate=3e-4,1e-4" &
