@@ -6,6 +6,7 @@
 #   (k = 0, 0.1, 1, 10 x 5 seeds); recipe searches at 256 envs on HalfCheetah, Ant and
 #   Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
 #   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d.
+# PLAN s: plan a's experts and three of its searches, for a shorter job.
 # PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   and run.py's default recipe on Swimmer.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
@@ -13,7 +14,7 @@
 # demos and the search tables are written under OUT.
 set -u
 if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]]; then
-  echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|b]" >&2
+  echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|s|b]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-a}
@@ -58,6 +59,12 @@ if [ "$plan" = a ]; then
   search ant brax "$brax" "$lr" &
   search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d rn_nr "disc_input_norm=running,normalize_reward=true" "disc_learning_rate=3e-4,1e-4" &
+elif [ "$plan" = s ]; then
+  expert ant brax &
+  expert walker2d recipe &
+  search halfcheetah brax "$brax" "$lr" &
+  search ant brax "$brax" "$lr" &
+  search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default swimmer &
