@@ -6,7 +6,8 @@
 #   (k = 0, 0.1, 1, 10 x 5 seeds); recipe searches at 256 envs on HalfCheetah, Ant and
 #   Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
 #   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d.
-# PLAN s: plan a's experts and three of its searches, for a shorter job.
+# PLAN s: plan a's Ant expert and three of its searches, for a shorter job (Walker2d's
+#   expert rolls out the same demos under today's solver as under its own: docs/known-problems.md).
 # PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   and run.py's default recipe on Swimmer.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
@@ -61,7 +62,6 @@ if [ "$plan" = a ]; then
   search walker2d rn_nr "disc_input_norm=running,normalize_reward=true" "disc_learning_rate=3e-4,1e-4" &
 elif [ "$plan" = s ]; then
   expert ant brax &
-  expert walker2d recipe &
   search halfcheetah brax "$brax" "$lr" &
   search ant brax "$brax" "$lr" &
   search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
