@@ -6,15 +6,16 @@
 #   (k = 0, 0.1, 1, 10 x 5 seeds); recipe searches at 256 envs on HalfCheetah, Ant and
 #   Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
 #   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d.
-# PLAN s: plan a's Ant expert and three of its searches, for a shorter job (Walker2d's
-#   expert rolls out the same demos under today's solver as under its own: docs/known-problems.md).
+# PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job
+#   (Walker2d's expert rolls out the same demos under today's solver as under its own:
+#   docs/known-problems.md).
 # PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   and run.py's default recipe on Swimmer.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts,
 # demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]]; then
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-a} =~ ^[asb]$ ]]; then
   echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|s|b]" >&2
   exit 2
 fi
@@ -24,14 +25,12 @@ out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.1}
 start=$SECONDS
-brax="action_squash=tanh,advantages_per_epoch=false,advantages_per_minibatch=true"
-brax="$brax,advantage_estimator=lookahead,truncation=mask,adam_eps=1e-8,policy_out_scale=1.0"
 log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
-search() {  # task tag static grid [demos]
+search() {  # task tag ppo static grid [demos]; the recipes' 256 envs a run
   local demos=()
-  [ $# -ge 5 ] && demos=(--demos "$5")
+  [ $# -ge 6 ] && demos=(--demos "$6")
   timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$1" --tag "$2" \
-    --static "num_envs=256,$3" --grid "$4" --k 0,10 --seeds 2 --total-steps 10000000 \
+    --ppo "$3" --static "$4" --grid "$5" --k 0,10 --seeds 2 --total-steps 10000000 \
     --chunks 20 --eval-episodes 32 --max-seconds "$seconds" "${demos[@]}" \
     > "$out/search_$1_$2.log" 2>&1
   log "search $1 $2" $?
@@ -50,29 +49,29 @@ expert() {  # task ppo
     --episodes 64 --out "$out/demos/$1.npz" >> "$out/expert_$1.log" 2>&1
   log "make_demos $1" $?
 }
-lr="learning_rate=3e-4,1e-4"
+lr="learning_rate=3e-4,1e-4" dlr="disc_learning_rate=3e-4,1e-4"
+norms="disc_input_norm=running,normalize_reward=true"
 if [ "$plan" = a ]; then
   expert ant brax &
   expert walker2d recipe &
   default hopper &
-  search halfcheetah brax "$brax" "$lr" &
-  search halfcheetah brax_logit "$brax,reward=logit" "$lr" &
-  search ant brax "$brax" "$lr" &
-  search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
-  search walker2d rn_nr "disc_input_norm=running,normalize_reward=true" "disc_learning_rate=3e-4,1e-4" &
+  search halfcheetah brax brax "" "$lr" &
+  search halfcheetah brax_logit brax reward=logit "$lr" &
+  search ant brax brax "" "$lr" &
+  search walker2d e256 recipe "" "$dlr" &
+  search walker2d rn_nr recipe "$norms" "$dlr" &
 elif [ "$plan" = s ]; then
   expert ant brax &
-  search halfcheetah brax "$brax" "$lr" &
-  search ant brax "$brax" "$lr" &
-  search walker2d e256 "" "disc_learning_rate=3e-4,1e-4" &
+  search halfcheetah brax brax "" "$lr" &
+  search ant brax brax "" "$lr" &
+  search walker2d e256 recipe "" "$dlr" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default swimmer &
-  search ant brax_new "$brax" "$lr" "$demos/ant.npz" &
-  search walker2d e256_new "" "disc_learning_rate=3e-4,1e-4" "$demos/walker2d.npz" &
-  search walker2d rn_nr_new "disc_input_norm=running,normalize_reward=true" \
-    "disc_learning_rate=3e-4,1e-4" "$demos/walker2d.npz" &
-  search halfcheetah brax_d1e4 "$brax" "disc_learning_rate=1e-4,3e-5" &
+  search ant brax_new brax "" "$lr" "$demos/ant.npz" &
+  search walker2d e256_new recipe "" "$dlr" "$demos/walker2d.npz" &
+  search walker2d rn_nr_new recipe "$norms" "$dlr" "$demos/walker2d.npz" &
+  search halfcheetah brax_d1e4 brax "" "disc_learning_rate=1e-4,3e-5" &
 fi
 wait
 cp benchmarks/results/recipe_search_* "$out/" 2>/dev/null

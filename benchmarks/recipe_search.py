@@ -48,6 +48,9 @@ class Args:
   """Task."""
   tag: str = "search"
   """Names the result files: recipe_search_<env>_<tag>."""
+  ppo: str = "recipe"
+  """The generator's PPO variant, before --static: recipe (the task's imitation recipe) or
+  brax (recipes.BRAX_PPO's fields over it, as train_expert.py --ppo brax)."""
   static: str = ""
   """Static overrides of the task's imitation recipe, comma separated NAME=VALUE: PPOConfig
   fields (num_envs, unroll_length, num_unrolls, num_minibatches, num_epochs, fresh_resets,
@@ -136,7 +139,7 @@ def summarize(steps: np.ndarray, walls: np.ndarray, norm: np.ndarray) -> dict:
 def main(args: Args) -> Path:
   started = time.time()
   commit = cli.git_commit()  # the code this process runs: commits may land meanwhile
-  static = parse_static(args.static)
+  static = {**recipes.ppo_preset(args.ppo), **parse_static(args.static)}
   points = parse_grid(args.grid)
   ks = [float(v) for v in args.k.split(",")]
   cfg = RunConfig(env=args.env, algo="cgail", k=args.k, seeds=args.seeds, demos=args.demos,

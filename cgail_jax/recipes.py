@@ -76,13 +76,17 @@ BRAX_PPO = dict(policy_std="softplus", action_squash="tanh", advantages_per_epoc
 PPO_PRESETS = ("recipe", "brax")
 
 
-def expert_ppo(task: str, preset: str = "recipe") -> PPOConfig:
-  """The task's expert PPOConfig; with preset "brax", BRAX_PPO's fields over it. Raises
+def ppo_preset(preset: str) -> dict:
+  """The PPOConfig fields a preset sets: none for "recipe", BRAX_PPO's for "brax". Raises
   ValueError for another preset."""
   if preset not in PPO_PRESETS:
     raise ValueError(f"--ppo must be one of {', '.join(PPO_PRESETS)}, got {preset!r}")
-  config = EXPERT[task].config
-  return dataclasses.replace(config, **BRAX_PPO) if preset == "brax" else config
+  return dict(BRAX_PPO) if preset == "brax" else {}
+
+
+def expert_ppo(task: str, preset: str = "recipe") -> PPOConfig:
+  """The task's expert PPOConfig with ``ppo_preset(preset)``'s fields over it."""
+  return dataclasses.replace(EXPERT[task].config, **ppo_preset(preset))
 
 
 # ---------------------------------------------------------------------------------------
