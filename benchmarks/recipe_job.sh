@@ -1,16 +1,15 @@
 #!/usr/bin/env bash
 # One GPU job of the imitation-recipe work, every program side by side on one card:
 #   bash benchmarks/recipe_job.sh SECONDS OUT [PLAN]
-# PLAN a (default): Ant's expert retrained with brax's PPO choices and Walker2d's under the
-#   current solver, each then rolled out into 64 demos; run.py's default recipe on Hopper
-#   (k = 0, 0.1, 1, 10 x 5 seeds); recipe searches at 256 envs on HalfCheetah, Ant and
-#   Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
-#   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d.
-# PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job
-#   (Walker2d's expert rolls out the same demos under today's solver as under its own:
+# PLAN a (default): Ant's expert retrained with brax's PPO choices, then rolled out into 64
+#   demos; run.py's default recipe on Hopper and Swimmer (k = 0, 0.1, 1, 10 x 5 seeds);
+#   recipe searches at 256 envs on HalfCheetah, Ant and Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
+#   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d
+#   (its expert rolls out the same demos under today's solver as under its own:
 #   docs/known-problems.md).
+# PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
 # PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
-#   and run.py's default recipe on Swimmer.
+#   and run.py's default recipe on Walker2d.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts,
 # demos and the search tables are written under OUT.
@@ -53,8 +52,8 @@ lr="learning_rate=3e-4,1e-4" dlr="disc_learning_rate=3e-4,1e-4"
 norms="disc_input_norm=running,normalize_reward=true"
 if [ "$plan" = a ]; then
   expert ant brax &
-  expert walker2d recipe &
   default hopper &
+  default swimmer &
   search halfcheetah brax brax "" "$lr" &
   search halfcheetah brax_logit brax reward=logit "$lr" &
   search ant brax brax "" "$lr" &
@@ -67,7 +66,7 @@ elif [ "$plan" = s ]; then
   search walker2d e256 recipe "" "$dlr" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
-  default swimmer &
+  default walker2d &
   search ant brax_new brax "" "$lr" "$demos/ant.npz" &
   search walker2d e256_new recipe "" "$dlr" "$demos/walker2d.npz" &
   search walker2d rn_nr_new recipe "$norms" "$dlr" "$demos/walker2d.npz" &
