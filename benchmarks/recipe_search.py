@@ -70,6 +70,9 @@ class Args:
   max_seconds: float = 480.0
   """Stop before a chunk that would pass this wall time (compilation included)."""
   demos: Path | None = None
+  init_from_bc: int = 0
+  """Warm-start every run's policy with this many BC steps on the demos (run.py's
+  --init-from-bc; 0: off)."""
 
 
 def parse_value(text: str):
@@ -143,7 +146,7 @@ def main(args: Args) -> Path:
   points = parse_grid(args.grid)
   ks = [float(v) for v in args.k.split(",")]
   cfg = RunConfig(env=args.env, algo="cgail", k=args.k, seeds=args.seeds, demos=args.demos,
-                  eval_episodes=args.eval_episodes)
+                  eval_episodes=args.eval_episodes, init_from_bc=args.init_from_bc)
   cfg.validate()
   recipe = apply_static(build.imitation_recipe(cfg), static)
   expert_data = demos.load(args.env, args.demos)
@@ -162,6 +165,11 @@ def main(args: Args) -> Path:
   chunk = runner.chunk_program(alg, iters)
   eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
   state, keys = sweep.state, sweep.keys
+  # the policies before any training (a warm start's BC score), on a key no chunk uses
+  start = np.asarray(scores.normalized_score(
+      np.asarray(eval_all(state, jax.random.PRNGKey(19_999))).mean(1)[:len(hparams)], meta))
+  print(f"start: best run {start.max():.2f}, mean {start.mean():.2f}", file=sys.stderr)
+  start = start.reshape(len(configs), args.seeds)
   steps, walls, curves, chunk_times = [], [], [], []
   for i in range(args.chunks):
     if chunk_times and time.time() - started + min(chunk_times) > args.max_seconds:
@@ -181,24 +189,25 @@ def main(args: Args) -> Path:
     raise RuntimeError("no chunk finished inside --max-seconds")
   norm = np.stack(curves, 1).reshape(len(configs), args.seeds, -1)
   rows, data = [], []
-  for (point, k), per_seed in zip(configs, norm):
+  for (point, k), per_seed, at_start in zip(configs, norm, start):
     result = summarize(np.asarray(steps), np.asarray(walls), per_seed)
-    data.append({"scalars": point, "k": k, **result})
+    data.append({"scalars": point, "k": k, "start": float(at_start.mean()), **result})
   order = sorted(range(len(data)), key=lambda j: -data[j]["final"])
   for j in order:
     d = data[j]
     label = ", ".join(f"{n}={v:g}" for n, v in d["scalars"].items()) or "recipe"
-    rows.append([label, f"{d['k']:g}", f"{d['final']:.3f}",
+    rows.append([label, f"{d['k']:g}", f"{d['start']:.3f}", f"{d['final']:.3f}",
                  " ".join(f"{x:.2f}" for x in d["final_seeds"]), f"{d['best']:.3f}",
                  f"{d['steps_to_0.9']:,}" if d["steps_to_0.9"] else "never",
                  f"{d['seconds_to_0.9']:.0f}" if d["seconds_to_0.9"] else "-",
                  f"{d['oscillation']:.3f}"])
   table = common.markdown_table(
-      ["scalars", "k", "final (mean)", "final per seed", "best", "steps to 0.9",
+      ["scalars", "k", "start", "final (mean)", "final per seed", "best", "steps to 0.9",
        "s to 0.9", "oscillation (last 20%)"], rows)
   wall = time.time() - started
   static_text = ", ".join(f"{k}={v}" for k, v in static.items()) or "none (the recipe)"
-  table = (f"Commit {commit}. Task {args.env}; static overrides: {static_text}; "
+  warm = f"; policies warm-started by {args.init_from_bc:,} BC steps" if args.init_from_bc else ""
+  table = (f"Commit {commit}. Task {args.env}; static overrides: {static_text}{warm}; "
            f"{len(hparams)} runs "
            f"({len(configs)} configurations x {args.seeds} seeds), {steps[-1]:,} env steps "
            f"each ({len(steps)} of {args.chunks} chunks), {args.eval_episodes} deterministic "
