@@ -3,10 +3,10 @@
 #   bash benchmarks/recipe_job.sh SECONDS OUT [PLAN]
 # PLAN a (default): Ant's expert retrained with brax's PPO choices, then rolled out into 64
 #   demos; run.py's default recipe on Hopper and Swimmer (k = 0, 0.1, 1, 10 x 5 seeds);
-#   recipe searches at 256 envs on HalfCheetah, Ant and Walker2d: the generator with brax's PPO choices on HalfCheetah and Ant (their experts
-#   needed them: docs/recipes.md), the discriminator's step and inputs on Walker2d
-#   (its expert rolls out the same demos under today's solver as under its own:
-#   docs/known-problems.md).
+#   recipe searches at 256 envs on HalfCheetah, Ant and Walker2d: the generator with brax's
+#   PPO choices on HalfCheetah and Ant (their experts needed them: docs/recipes.md), the
+#   discriminator's step and inputs on Walker2d (its expert rolls out the same demos under
+#   today's solver as under its own: docs/known-problems.md).
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
 # PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   and run.py's default recipe on Walker2d.
