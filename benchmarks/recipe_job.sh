@@ -4,12 +4,11 @@
 # PLAN a (default): Ant's expert retrained with brax's PPO choices, then rolled out into 64
 #   demos; run.py's default recipe on Hopper and Swimmer (k = 0, 0.1, 1, 10 x 5 seeds);
 #   recipe searches at 256 envs on HalfCheetah, Ant and Walker2d: the generator with brax's
-#   PPO choices on HalfCheetah and Ant (their experts needed them: docs/recipes.md), the
-#   discriminator's step and inputs on Walker2d (its expert rolls out the same demos under
-#   today's solver as under its own: docs/known-problems.md).
+#   PPO choices (HalfCheetah's and Ant's experts needed them: docs/recipes.md), the policy
+#   warm-started by BC, and Walker2d's discriminator step.
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
-# PLAN b: the searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
-#   and run.py's default recipe on Walker2d.
+# PLAN b: Ant's searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
+#   two other searches, and run.py's default recipe on Walker2d.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts,
 # demos and the search tables are written under OUT.
@@ -25,14 +24,14 @@ cd "$(dirname "$0")/.."
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.1}
 start=$SECONDS
 log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
-search() {  # task tag ppo static grid [demos]; the recipes' 256 envs a run
-  local demos=()
-  [ $# -ge 6 ] && demos=(--demos "$6")
-  timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$1" --tag "$2" \
-    --ppo "$3" --static "$4" --grid "$5" --k 0,10 --seeds 2 --total-steps 10000000 \
-    --chunks 20 --eval-episodes 32 --max-seconds "$seconds" "${demos[@]}" \
-    > "$out/search_$1_$2.log" 2>&1
-  log "search $1 $2" $?
+search() {  # task tag ppo static grid [recipe_search's other flags]; 256 envs a run
+  local task=$1 tag=$2 ppo=$3 static=$4 grid=$5
+  shift 5
+  timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$task" --tag "$tag" \
+    --ppo "$ppo" --static "$static" --grid "$grid" --k 0,10 --seeds 2 \
+    --total-steps 10000000 --chunks 20 --eval-episodes 32 --max-seconds "$seconds" "$@" \
+    > "$out/search_${task}_$tag.log" 2>&1
+  log "search $task $tag" $?
 }
 default() {  # task
   timeout $((seconds + 30)) python experiments/run.py --env "$1" --k 0,0.1,1,10 --seeds 5 \
@@ -49,27 +48,28 @@ expert() {  # task ppo
   log "make_demos $1" $?
 }
 lr="learning_rate=3e-4,1e-4" dlr="disc_learning_rate=3e-4,1e-4"
-norms="disc_input_norm=running,normalize_reward=true"
+bc=(--init-from-bc 100000)  # BC's own step count (recipes.BC)
 if [ "$plan" = a ]; then
   expert ant brax &
   default hopper &
   default swimmer &
   search halfcheetah brax brax "" "$lr" &
-  search halfcheetah brax_logit brax reward=logit "$lr" &
+  search halfcheetah bc recipe "" "$lr" "${bc[@]}" &
   search ant brax brax "" "$lr" &
+  search ant bc recipe "" "$lr" "${bc[@]}" &
   search walker2d e256 recipe "" "$dlr" &
-  search walker2d rn_nr recipe "$norms" "$dlr" &
+  search walker2d bc recipe "" "learning_rate=1e-4,3e-5" "${bc[@]}" &
 elif [ "$plan" = s ]; then
   expert ant brax &
-  search halfcheetah brax brax "" "$lr" &
+  search halfcheetah bc recipe "" "$lr" "${bc[@]}" &
+  search ant bc recipe "" "$lr" "${bc[@]}" &
   search ant brax brax "" "$lr" &
-  search walker2d e256 recipe "" "$dlr" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default walker2d &
-  search ant brax_new brax "" "$lr" "$demos/ant.npz" &
-  search walker2d e256_new recipe "" "$dlr" "$demos/walker2d.npz" &
-  search walker2d rn_nr_new recipe "$norms" "$dlr" "$demos/walker2d.npz" &
+  search ant brax_new brax "" "$lr" --demos "$demos/ant.npz" &
+  search ant bc_new recipe "" "$lr" "${bc[@]}" --demos "$demos/ant.npz" &
+  search walker2d rn_nr recipe "disc_input_norm=running,normalize_reward=true" "$dlr" &
   search halfcheetah brax_d1e4 brax "" "disc_learning_rate=1e-4,3e-5" &
 fi
 wait
