@@ -58,7 +58,7 @@ if [ "$plan" = a ]; then
   search ant brax brax "" "$lr" &
   search ant bc recipe "" "$lr" "${bc[@]}" &
   search walker2d e256 recipe "" "$dlr" &
-  search walker2d bc recipe "" "learning_rate=1e-4,3e-5" "${bc[@]}" &
+  search walker2d bc recipe "" "policy_delay=0,10" "${bc[@]}" &
 elif [ "$plan" = s ]; then
   expert ant brax &
   search halfcheetah bc recipe "" "$lr" "${bc[@]}" &

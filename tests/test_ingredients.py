@@ -1,7 +1,7 @@
 """The imitation recipes' ingredients each do what they say, against independent references:
 the discriminator's running input statistics against numpy, the replay's contents against a
 Python ring, the gradient penalty against a hand computation on a linear discriminator,
-fresh restart states at automatic resets, the "logit" reward; and GAIL with every
+fresh restart states at automatic resets, the "logit" reward, the policy delay; and GAIL with every
 ingredient on still learns the point-mass probe. CPU, pointmass only."""
 
 import dataclasses
@@ -159,6 +159,32 @@ def test_automatic_resets_start_from_fresh_states_only_when_asked(fresh):
                                                                          restarts[2])
   else:  # brax's convention: each env back at its own first state
     np.testing.assert_array_equal(restarts[0], restarts[1])
+
+
+def test_policy_delay_trains_the_value_network_alone_for_its_iterations():
+  raw = PointMass()
+  config = dataclasses.replace(PPO_CONFIG, num_envs=8, unroll_length=5, num_unrolls=1,
+                               num_minibatches=2, num_epochs=2)
+  ppo = PPO.create(config, envs.wrap_for_training(raw, EPISODE), raw.action_size)
+  step = jax.jit(ppo.train_step)
+  runs = {}
+  for delay in (0.0, 2.0):
+    hp = dataclasses.replace(HP.ppo, policy_delay=delay).as_arrays()
+    states = [ppo.init(jax.random.PRNGKey(0), 2)]
+    for i in range(3):
+      states.append(step(hp, states[-1], jax.random.PRNGKey(i + 1))[0])
+    runs[delay] = states
+  moved = lambda a, b, net: max(float(jnp.max(jnp.abs(x - y))) for x, y in zip(
+      jax.tree.leaves(a.params[net]), jax.tree.leaves(b.params[net])))
+  delayed = runs[2.0]
+  for i in (0, 1):  # iterations 0 and 1: the policy as initialised, the value learning
+    assert moved(delayed[i], delayed[i + 1], "policy") == 0.0
+    assert moved(delayed[i], delayed[i + 1], "value") > 0.0
+  assert moved(delayed[2], delayed[3], "policy") > 0.0  # iteration 2 updates it
+  # the same value updates while the policy waits: the first iteration's data is the same
+  assert moved(runs[0.0][1], delayed[1], "value") == 0.0
+  for i in range(3):
+    assert moved(runs[0.0][i], runs[0.0][i + 1], "policy") > 0.0
 
 
 def test_logit_reward_is_log_d_minus_log_one_minus_d():

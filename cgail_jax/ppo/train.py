@@ -143,6 +143,7 @@ class PPO:
     else:
       data = with_advantages(state.params)
     num = data["old_log_prob"].shape[0]
+    policy_on = state.iteration >= hparams.policy_delay
 
     def minibatch_update(carry, batch):
       params, opt_state = carry
@@ -157,6 +158,8 @@ class PPO:
         batch = dict(batch, advantages=(a - a.mean()) / (a.std() + 1e-8))
       grads, metrics = jax.grad(losses.ppo_loss, has_aux=True)(
           params, self.actor_critic, hparams=hparams, policy_term=policy_term, **batch)
+      grads = dict(grads, policy=jax.tree.map(lambda g: jnp.where(policy_on, g, 0.0),
+                                              grads["policy"]))
       params, opt_state = self._apply_grads(params, opt_state, grads, hparams)
       return (params, opt_state), metrics
 

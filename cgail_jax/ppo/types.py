@@ -121,6 +121,9 @@ class PPOHParams:
   value_cost: Any = 0.5
   reward_scale: Any = 1.0
   max_grad_norm: Any = float("inf")  # off by default, as in brax's PPO
+  # Iterations at the start whose updates leave the policy as it is (the value network
+  # alone learns): a warm-started policy waits for a critic fitted to it. 0: off.
+  policy_delay: Any = 0.0
 
   def as_arrays(self) -> "PPOHParams":
     return PPOHParams(*(jnp.asarray(v, jnp.float32) for v in dataclasses.astuple(self)))
