@@ -70,9 +70,9 @@ class Args:
   max_seconds: float = 480.0
   """Stop before a chunk that would pass this wall time (compilation included)."""
   demos: Path | None = None
-  init_from_bc: int = 0
+  init_from_bc: int | None = None
   """Warm-start every run's policy with this many BC steps on the demos (run.py's
-  --init-from-bc; 0: off)."""
+  --init-from-bc; default: the task's recipe; 0: off)."""
 
 
 def parse_value(text: str):
@@ -206,7 +206,8 @@ def main(args: Args) -> Path:
        "s to 0.9", "oscillation (last 20%)"], rows)
   wall = time.time() - started
   static_text = ", ".join(f"{k}={v}" for k, v in static.items()) or "none (the recipe)"
-  warm = f"; policies warm-started by {args.init_from_bc:,} BC steps" if args.init_from_bc else ""
+  warm = (f"; policies warm-started by {recipe.init_from_bc:,} BC steps"
+          if recipe.init_from_bc else "")
   table = (f"Commit {commit}. Task {args.env}; static overrides: {static_text}{warm}; "
            f"{len(hparams)} runs "
            f"({len(configs)} configurations x {args.seeds} seeds), {steps[-1]:,} env steps "

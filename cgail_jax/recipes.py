@@ -107,6 +107,7 @@ class ImitationRecipe:
   adversarial: AdversarialConfig
   total_steps: int
   fixed_horizon: bool = False  # train on episodes that run to the time limit (airl: always)
+  init_from_bc: int = 0  # BC steps on the demos warm-starting the policy (0: off)
 
 
 def _from_expert(task: str, total_steps: int, num_envs: int = 256,

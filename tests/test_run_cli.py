@@ -148,6 +148,27 @@ def test_bc_and_dagger_keep_the_experts_std_floor_unless_told():
   assert build.bc_policy(RunConfig(env="hopper", algo="gail"), hopper).policy_min_std == 0.2
 
 
+def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
+  from cgail_jax import recipes
+  for env in ("halfcheetah", "walker2d"):
+    recipe = build.imitation_recipe(RunConfig(env=env))
+    assert recipe.init_from_bc == recipes.IMITATION[env].init_from_bc
+    assert recipe.hparams.ppo.policy_delay == recipes.IMITATION[env].hparams.ppo.policy_delay
+    told = RunConfig(env=env, init_from_bc=7, policy_delay=3)
+    recipe = build.imitation_recipe(told)
+    assert (recipe.init_from_bc, recipe.hparams.ppo.policy_delay) == (7, 3)
+    # config.json's args and recipe write the values the run used
+    assert {k: build.config_record(told)[k] for k in ("init_from_bc", "policy_delay")} == {
+        "init_from_bc": 7, "policy_delay": 3}
+    assert build.recipe_record(told)["init_from_bc"] == 7
+    assert build.config_record(RunConfig(env=env))["init_from_bc"] == \
+        recipes.IMITATION[env].init_from_bc
+  for bad, flag in ((dict(init_from_bc=-1), "--init-from-bc"),
+                    (dict(policy_delay=-1), "--policy-delay")):
+    with pytest.raises(ValueError, match=flag):
+      RunConfig(env="hopper", **bad).validate()
+
+
 def test_default_k_follows_the_algorithm():
   # `run.py --algo gail` and `--algo airl` without --k are plain GAIL and plain AIRL
   # (a default of 1 for every algorithm made the first an error, the second controlled AIRL).

@@ -52,12 +52,14 @@ def imitation_recipe(cfg: RunConfig) -> recipes.ImitationRecipe:
   disc = {k: getattr(cfg, k) for k in ("disc_updates", "disc_batch_size")
           if getattr(cfg, k) is not None}
   adv_cfg = dataclasses.replace(adv_cfg, **disc)
-  ppo_flags = {k: getattr(cfg, k) for k in ("learning_rate", "entropy_cost")
+  ppo_flags = {k: getattr(cfg, k) for k in ("learning_rate", "entropy_cost", "policy_delay")
                if getattr(cfg, k) is not None}
   hparams = recipe.hparams.replace(ppo=dataclasses.replace(recipe.hparams.ppo, **ppo_flags))
   if cfg.disc_learning_rate is not None:
     hparams = hparams.replace(disc_learning_rate=cfg.disc_learning_rate)
-  return dataclasses.replace(recipe, ppo=ppo_cfg, hparams=hparams, adversarial=adv_cfg)
+  warm = {} if cfg.init_from_bc is None else {"init_from_bc": cfg.init_from_bc}
+  return dataclasses.replace(recipe, ppo=ppo_cfg, hparams=hparams, adversarial=adv_cfg,
+                             **warm)
 
 
 def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
@@ -115,9 +117,9 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData,
     def init(key, expert):
       k_adv, k_bc, k_fit = jax.random.split(key, 3)
       state = adv.init(k_adv, obs_size, act_size)
-      if cfg.init_from_bc:
+      if recipe.init_from_bc:
         bc_state, _ = bc.train_steps(bc_hp.as_arrays(), bc.init(k_bc, expert), k_fit,
-                                     expert, cfg.init_from_bc)
+                                     expert, recipe.init_from_bc)
         state = state.replace(ppo=warm_start(state.ppo, bc_state))
       return state
 
@@ -170,7 +172,8 @@ def config_record(cfg: RunConfig) -> dict:
       dagger_rounds_steps=dagger_recipe(cfg).bc_steps_per_round,
       disc_learning_rate=float(recipe.hparams.disc_learning_rate),
       disc_updates=recipe.adversarial.disc_updates,
-      disc_batch_size=recipe.adversarial.disc_batch_size)
+      disc_batch_size=recipe.adversarial.disc_batch_size, init_from_bc=recipe.init_from_bc,
+      policy_delay=int(recipe.hparams.ppo.policy_delay))
   return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 
@@ -181,7 +184,8 @@ def recipe_record(cfg: RunConfig, recipe: recipes.ImitationRecipe | None = None)
   return {"ppo": dataclasses.asdict(recipe.ppo),
           "hparams": jax.tree.map(float, dataclasses.asdict(recipe.hparams)),
           "adversarial": dataclasses.asdict(recipe.adversarial),
-          "total_steps": recipe.total_steps, "fixed_horizon": cfg.train_fixed_horizon(recipe),
+          "total_steps": recipe.total_steps, "init_from_bc": recipe.init_from_bc,
+          "fixed_horizon": cfg.train_fixed_horizon(recipe),
           "normalize_reward": cfg.train_normalize_reward(recipe)}
 
 

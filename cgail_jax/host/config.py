@@ -86,8 +86,12 @@ class RunConfig:
   """Give PPO the learned reward standardised by its running mean and std (HumanCompatibleAI
   imitation's RunningNorm output layer). Default: on for airl, off otherwise: a centred
   reward is signed, which on a terminating task pays for falling."""
-  init_from_bc: int = 0
-  """Warm-start the adversarial policy with this many BC steps on the demos (0: off)."""
+  init_from_bc: Annotated[int | None, DEFAULT_IN_DOC] = None
+  """Warm-start the adversarial policy with this many BC steps on the demos (default: the
+  task's recipe; 0: off). The value network starts fresh."""
+  policy_delay: Annotated[int | None, DEFAULT_IN_DOC] = None
+  """PPO iterations at the start that train the value network alone, the policy held
+  (default: the task's recipe, 0): a warm-started policy waits for a fitted critic."""
   devices: Annotated[int | None, DEFAULT_IN_DOC] = None
   """Devices to spread the runs over (default: every device JAX sees). Many runs are split
   across devices; a single run splits its environments, averaging the gradients."""
@@ -181,8 +185,10 @@ class RunConfig:
       raise ValueError("--bc-learning-rate must be > 0")
     if (self.bc_entropy_weight or 0) < 0 or (self.bc_l2_weight or 0) < 0:
       raise ValueError("--bc-entropy-weight and --bc-l2-weight must be >= 0")
-    if self.init_from_bc < 0:
+    if self.init_from_bc is not None and self.init_from_bc < 0:
       raise ValueError("--init-from-bc must be >= 0")
+    if self.policy_delay is not None and self.policy_delay < 0:
+      raise ValueError("--policy-delay must be >= 0")
     if self.density_steps is not None and self.density_steps < 1:
       raise ValueError("--density-steps must be >= 1")
     if self.fixed_horizon and self.algo == "bc":
