@@ -49,6 +49,7 @@ expert() {  # task ppo
 }
 lr="learning_rate=3e-4,1e-4" dlr="disc_learning_rate=3e-4,1e-4"
 bc=(--init-from-bc 100000)  # BC's own step count (recipes.BC)
+fixed=normalize_observations=false  # the warm-started policy keeps BC's input statistics
 if [ "$plan" = a ]; then
   expert ant brax &
   default hopper &
@@ -56,19 +57,19 @@ if [ "$plan" = a ]; then
   search halfcheetah brax brax "" "$lr" &
   search halfcheetah bc recipe "" "$lr" "${bc[@]}" &
   search ant brax brax "" "$lr" &
-  search ant bc recipe "" "$lr" "${bc[@]}" &
+  search ant bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
   search walker2d e256 recipe "" "$dlr" &
-  search walker2d bc recipe "" "policy_delay=0,10" "${bc[@]}" &
+  search walker2d bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
 elif [ "$plan" = s ]; then
   expert ant brax &
   search halfcheetah bc recipe "" "$lr" "${bc[@]}" &
-  search ant bc recipe "" "$lr" "${bc[@]}" &
-  search ant brax brax "" "$lr" &
+  search ant bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
+  search walker2d bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default walker2d &
   search ant brax_new brax "" "$lr" --demos "$demos/ant.npz" &
-  search ant bc_new recipe "" "$lr" "${bc[@]}" --demos "$demos/ant.npz" &
+  search ant bc_fixed_new recipe "$fixed" "$lr" "${bc[@]}" --demos "$demos/ant.npz" &
   search walker2d rn_nr recipe "disc_input_norm=running,normalize_reward=true" "$dlr" &
   search halfcheetah brax_d1e4 brax "" "disc_learning_rate=1e-4,3e-5" &
 fi
