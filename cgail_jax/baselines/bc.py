@@ -62,13 +62,14 @@ class BCConfig:
 
   @classmethod
   def from_ppo(cls, ppo_config: PPOConfig, **overrides) -> "BCConfig":
-    """The BC config whose policy network is ``ppo_config``'s (for a warm start)."""
+    """The BC config whose policy network is ``ppo_config``'s (for a warm start). BC
+    normalises by the demos' statistics whatever PPO's ``normalize_observations`` (which
+    only says whether PPO goes on updating the statistics it is given)."""
     kwargs = dict(policy_hidden=tuple(ppo_config.policy_hidden),
                   activation=ppo_config.activation, policy_std=ppo_config.policy_std,
                   policy_min_std=ppo_config.policy_min_std,
                   policy_init_std=ppo_config.policy_init_std,
-                  action_squash=ppo_config.action_squash,
-                  normalize_observations=ppo_config.normalize_observations)
+                  action_squash=ppo_config.action_squash)
     return cls(**{**kwargs, **overrides})
 
   def validate(self) -> None:

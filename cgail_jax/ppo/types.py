@@ -65,6 +65,9 @@ class PPOConfig:
   brax's PPO: 1.0, LeCun uniform)."""
   normalize_advantages: bool = True
   normalize_observations: bool = True
+  """Merge every rollout into the observation statistics the networks normalise by; False:
+  keep the statistics the state starts with (raw observations from a fresh state, the
+  demos' after a BC warm start)."""
   fresh_resets: bool = False
   """Draw every env's restart state anew before each rollout (one batched reset per
   iteration), so automatic resets start from fresh random states; False: each env restarts
