@@ -7,14 +7,16 @@
 #   PPO choices (HalfCheetah's and Ant's experts needed them: docs/recipes.md), the policy
 #   warm-started by BC, and Walker2d's discriminator step.
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
+# PLAN d: run.py's default recipe on Ant, HalfCheetah, Hopper and Swimmer, and Walker2d's
+#   BC warm-start search, five processes.
 # PLAN b: Ant's searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   two other searches, and run.py's default recipe on Walker2d.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it; an expert's training gets 90 s less, for its demos); logs, run files, experts,
 # demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-a} =~ ^[asb]$ ]]; then
-  echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|s|b]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-a} =~ ^[asbd]$ ]]; then
+  echo "usage: bash benchmarks/recipe_job.sh SECONDS OUT [a|s|b|d]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-a}
@@ -59,6 +61,12 @@ if [ "$plan" = a ]; then
   search ant brax brax "" "$lr" &
   search ant bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
   search walker2d e256 recipe "" "$dlr" &
+  search walker2d bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
+elif [ "$plan" = d ]; then
+  default ant &
+  default halfcheetah &
+  default hopper &
+  default swimmer &
   search walker2d bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
 elif [ "$plan" = s ]; then
   expert ant brax &

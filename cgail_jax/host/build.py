@@ -42,6 +42,8 @@ def imitation_recipe(cfg: RunConfig) -> recipes.ImitationRecipe:
   if cfg.preset == "smoke":
     ppo_cfg = dataclasses.replace(ppo_cfg, **recipes.SMOKE_PPO)
     adv_cfg = dataclasses.replace(adv_cfg, **recipes.SMOKE_DISC)
+    if recipe.init_from_bc:
+      recipe = dataclasses.replace(recipe, init_from_bc=recipes.SMOKE_BC_STEPS)
   if cfg.num_envs is not None:
     ppo_cfg = dataclasses.replace(ppo_cfg, num_envs=cfg.num_envs)
   if cfg.policy_min_std is not None:
