@@ -7,8 +7,7 @@
 #   PPO choices (HalfCheetah's and Ant's experts needed them: docs/recipes.md), the policy
 #   warm-started by BC, and Walker2d's discriminator step.
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
-# PLAN d: run.py's default recipe on Ant, HalfCheetah, Hopper and Swimmer, and Walker2d's
-#   BC warm-start search, five processes.
+# PLAN d: run.py's default recipe on each of the five tasks, five processes.
 # PLAN b: Ant's searches again on the demos PLAN a made (OUT_A/demos, passed as DEMOS=dir),
 #   two other searches, and run.py's default recipe on Walker2d.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
@@ -67,7 +66,7 @@ elif [ "$plan" = d ]; then
   default halfcheetah &
   default hopper &
   default swimmer &
-  search walker2d bc_fixed recipe "$fixed" "policy_delay=0,10" "${bc[@]}" &
+  default walker2d &
 elif [ "$plan" = s ]; then
   expert ant brax &
   search halfcheetah bc recipe "" "$lr" "${bc[@]}" &
