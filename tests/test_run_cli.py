@@ -163,6 +163,14 @@ def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
     assert build.recipe_record(told)["init_from_bc"] == 7
     assert build.config_record(RunConfig(env=env))["init_from_bc"] == \
         recipes.IMITATION[env].init_from_bc
+  # --preset smoke keeps a warm start but makes it tiny; BC fits the demos' statistics
+  # whatever PPO's normalize_observations says (PPO then keeps or updates them)
+  from cgail_jax.baselines import BCConfig
+  for env in recipes.IMITATION:
+    smoke = build.imitation_recipe(RunConfig(env=env, preset="smoke"))
+    assert smoke.init_from_bc == (recipes.SMOKE_BC_STEPS if recipes.IMITATION[env].init_from_bc
+                                  else 0)
+    assert BCConfig.from_ppo(recipes.IMITATION[env].ppo).normalize_observations
   for bad, flag in ((dict(init_from_bc=-1), "--init-from-bc"),
                     (dict(policy_delay=-1), "--policy-delay")):
     with pytest.raises(ValueError, match=flag):
