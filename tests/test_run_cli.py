@@ -177,6 +177,17 @@ def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
       RunConfig(env="hopper", **bad).validate()
 
 
+def test_a_record_from_before_the_warm_start_settings_reads_as_without_them():
+  import json
+  from cgail_jax import recipes
+  warm = recipes.IMITATION["ant"].init_from_bc
+  for env, changed in (("hopper", []), ("ant", [f"init_from_bc: 0 -> {warm}"])):
+    cfg = RunConfig(env=env)
+    old = json.loads(json.dumps(build.recipe_record(cfg), default=str))
+    del old["hparams"]["ppo"]["policy_delay"], old["init_from_bc"]
+    assert build.recipe_changes(cfg, old) == changed
+
+
 def test_default_k_follows_the_algorithm():
   # `run.py --algo gail` and `--algo airl` without --k are plain GAIL and plain AIRL
   # (a default of 1 for every algorithm made the first an error, the second controlled AIRL).

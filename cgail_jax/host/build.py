@@ -199,6 +199,11 @@ def from_record(record: dict) -> RunConfig:
   return RunConfig(**values)
 
 
+# Recipe settings added after runs were recorded, with the value that reproduces what
+# those runs did: a record without one reads as having it.
+ADDED_SETTINGS = {"hparams.ppo.policy_delay": 0.0, "init_from_bc": 0}
+
+
 def recipe_changes(cfg: RunConfig, recorded: dict) -> list[str]:
   """The recipe settings whose value now differs from a run's recorded ``recipe``
   (config.json), as "name: recorded -> now"; empty when the run can resume unchanged."""
@@ -209,6 +214,6 @@ def recipe_changes(cfg: RunConfig, recorded: dict) -> list[str]:
       return {k: v for key in tree for k, v in flat(tree[key], f"{prefix}{key}.").items()}
     return {prefix[:-1]: tree}
 
-  before, after = flat(recorded), flat(now)
+  before, after = {**ADDED_SETTINGS, **flat(recorded)}, flat(now)
   return [f"{k}: {before.get(k)!r} -> {after.get(k)!r}"
           for k in sorted(set(before) | set(after)) if before.get(k) != after.get(k)]
