@@ -133,9 +133,9 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
 
 
 # Budgets: 1e7 env steps as imitation's benchmark, Swimmer 3e6 (where it was measured).
-# The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant,
-# HalfCheetah and Walker2d start from BC's policy (BC's own 100,000 steps); Ant's and
-# Walker2d's PPO keep BC's input statistics, whose drift undid the warm start
+# The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant and
+# HalfCheetah start from BC's policy (BC's own 100,000 steps); Ant's PPO keeps BC's input
+# statistics, whose drift undid the warm start; on Walker2d neither held over seeds
 # (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
@@ -144,8 +144,7 @@ IMITATION: dict[str, ImitationRecipe] = {
     "halfcheetah": _from_expert("halfcheetah", 10_000_000, init_from_bc=100_000),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
-    "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=100_000,
-                             normalize_observations=False),
+    "walker2d": _from_expert("walker2d", 10_000_000),
 }
 DEFAULT_K = {"cgail": "1"}  # --k when not given; every other algorithm: 0
 DENSITY_STEPS = 10_000  # BC steps fitting the expert density of the generator controller
