@@ -1,5 +1,5 @@
-"""curves.png: every run of a sweep read from metrics.csv, and the pointmass run writes it
-after each chunk."""
+"""curves.png: every run of a sweep read from metrics.csv, and the pointmass run redraws it
+after a chunk once curves.EVERY_S have passed, and when it stops."""
 
 import csv
 import json
@@ -74,14 +74,18 @@ def test_update_warns_and_training_goes_on(tmp_path, monkeypatch, capsys):
   assert "curves.png not drawn: ZeroDivisionError" in capsys.readouterr().err
 
 
-def test_pointmass_run_writes_curves_after_each_chunk(tmp_path, monkeypatch):
+@pytest.mark.parametrize("every_s, rows_seen", [(0.0, [1, 2]), (1e9, [2])])
+def test_pointmass_run_redraws_curves_at_most_every_interval_and_at_the_end(
+    tmp_path, monkeypatch, every_s, rows_seen):
   # test_runner_pointmass's configuration: the session's XLA cache serves its programs
   drawn = []
   plot = curves.plot
-  monkeypatch.setattr(curves, "plot", lambda path: drawn.append(plot(path)))
+  monkeypatch.setattr(curves, "plot", lambda path: drawn.append(
+      (plot(path), len(curves.read_columns(path)["env_steps"]))))
+  monkeypatch.setattr(curves, "EVERY_S", every_s)
   path = runner.run(RunConfig(env="pointmass", algo="cgail", k="0,1", num_envs=16,
                               eval_episodes=4, chunks=2, total_steps=2 * 2 * 320,
                               out=tmp_path / "run"))
-  assert drawn == [path / "curves.png"] * 2
+  assert drawn == [(path / "curves.png", rows) for rows in rows_seen]  # chunks drawn
   with Image.open(path / "curves.png") as im:
     assert im.format == "PNG" and im.size[0] > 2 * im.size[1]  # three panels side by side

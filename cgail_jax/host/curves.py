@@ -4,7 +4,8 @@ Three panels: the normalised score against env steps and against training wall t
 line per run (``eval/normalized_score[k=..,seed=..]``), and the discriminator's mean D on
 expert (solid) and policy (dashed) samples against env steps. A run without a normalised
 score (an expert's PPO) plots its return instead; one without a discriminator (BC, DAgger,
-PPO) leaves the D panel out. The host loop rewrites it after each chunk.
+PPO) leaves the D panel out. The host loop redraws it after a chunk once ``EVERY_S``
+seconds have passed since its last drawing, and when it stops.
 """
 
 from __future__ import annotations
@@ -22,6 +23,9 @@ from cgail_jax.host import rundir, sharding
 FILENAME = "curves.png"
 SCORES = ("eval/normalized_score", "eval/return", "env/episode_return")  # first one present
 D_EXPERT, D_POLICY = "disc/expert_D", "disc/policy_D"
+# Drawing takes 0.3-1 s on a CPU core: after every chunk of a short run it was a fifth of
+# the run's time, so the loop redraws at most this often, and when it stops.
+EVERY_S = 30.0
 
 
 def read_columns(path) -> dict[str, np.ndarray]:

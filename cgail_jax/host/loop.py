@@ -27,7 +27,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   After each chunk: non-finite metrics stop the run (``TrainingDiverged``, naming the
   chunk, env step and quantity) before anything is saved, so the last checkpoint is the
   last good state; otherwise the metrics (and ``evaluate(state, chunk)``'s) go to the CSV
-  and TensorBoard and the state is checkpointed. ``max_seconds`` stops after the chunk
+  and TensorBoard and the state is checkpointed; ``curves.png`` is redrawn at most every
+  ``curves.EVERY_S`` seconds and when the loop ends. ``max_seconds`` stops after the chunk
   that passes it, or sooner: after a chunk when the next one, timed as the fastest so far
   (evaluation and saving included), would end past it. At least one chunk runs; the
   checkpoint lets ``--resume`` continue.
@@ -55,6 +56,7 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   bar = tqdm(total=num_chunks, initial=start_chunk, desc=desc, unit="chunk",
              dynamic_ncols=True, disable=not sharding.is_main())
   fastest = float("inf")
+  drawn_at, drawn = start, start_chunk  # curves.png: when, and after which chunk, last drawn
   try:
     with interrupts.stopping_between_chunks(), CompileClock() as compiling:
       for chunk in range(start_chunk, num_chunks):
@@ -69,7 +71,9 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
           row.update(evaluate(state, chunk))
         row["time/wall_s"] = wall_offset + time.time() - start
         logger.log(env_steps, row)
-        curves.update(run.path)  # curves.png, redrawn from metrics.csv
+        if time.time() - drawn_at >= curves.EVERY_S:
+          curves.update(run.path)  # curves.png, redrawn from metrics.csv
+          drawn_at, drawn = time.time(), chunk + 1
         run.save_checkpoint(chunk + 1, {"state": state, "key": key})
         interrupts.saved(chunk + 1)
         done = chunk + 1
@@ -94,6 +98,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   finally:
     bar.close()
     logger.close()
+    if done > drawn:  # the chunks since the last drawing, however the loop ended
+      curves.update(run.path)
   return state, key, done
 
 
