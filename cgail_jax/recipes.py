@@ -112,18 +112,21 @@ class ImitationRecipe:
 
 def _from_expert(task: str, total_steps: int, num_envs: int = 256,
                  policy_min_std: float | None = None, init_from_bc: int = 0,
-                 **ppo_fields) -> ImitationRecipe:
+                 learning_rate: float | None = None, **ppo_fields) -> ImitationRecipe:
   """The generator as the expert's PPO at ``num_envs`` (256: an iteration is 20,480 env
   steps, about 490 iterations in 1e7; the expert's 4096 envs give 30, too few for the
   discriminator and policy to meet), no reward scaling (the learned reward has its own), a
   256x256 discriminator. ``policy_min_std``: a floor on the policy's std, which the
   deterministic demos otherwise pull towards 0; ``init_from_bc``: BC steps warm-starting
-  the policy; ``ppo_fields``: other PPOConfig fields (docs/recipes.md)."""
+  the policy; ``learning_rate``: the generator's (default: the expert's); ``ppo_fields``:
+  other PPOConfig fields (docs/recipes.md)."""
   expert = EXPERT[task]
   ppo = dataclasses.replace(expert.config, num_envs=num_envs, **ppo_fields)
   if policy_min_std is not None:
     ppo = dataclasses.replace(ppo, policy_min_std=policy_min_std)
   ppo_hparams = dataclasses.replace(expert.hparams, reward_scale=1.0)
+  if learning_rate is not None:
+    ppo_hparams = dataclasses.replace(ppo_hparams, learning_rate=learning_rate)
   return ImitationRecipe(
       ppo=ppo,
       hparams=AdversarialHParams(ppo=ppo_hparams, disc_learning_rate=3e-4),
@@ -133,10 +136,10 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
 
 
 # Budgets: 1e7 env steps as imitation's benchmark, Swimmer 3e6 (where it was measured).
-# The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant and
-# HalfCheetah start from BC's policy (BC's own 100,000 steps); Ant's PPO keeps BC's input
-# statistics, whose drift undid the warm start; on Walker2d neither held over seeds
-# (docs/recipes.md).
+# The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant,
+# HalfCheetah and Walker2d start from BC's policy (BC's own 100,000 steps); Ant's and
+# Walker2d's PPO keep BC's input statistics, whose drift undid the warm start; Walker2d's
+# held over seeds only at a tenth of the expert's step (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
     "ant": _from_expert("ant", 10_000_000, init_from_bc=100_000,
@@ -144,7 +147,8 @@ IMITATION: dict[str, ImitationRecipe] = {
     "halfcheetah": _from_expert("halfcheetah", 10_000_000, init_from_bc=100_000),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
-    "walker2d": _from_expert("walker2d", 10_000_000),
+    "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=100_000,
+                             normalize_observations=False, learning_rate=3e-5),
 }
 DEFAULT_K = {"cgail": "1"}  # --k when not given; every other algorithm: 0
 DENSITY_STEPS = 10_000  # BC steps fitting the expert density of the generator controller
