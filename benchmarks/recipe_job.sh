@@ -6,9 +6,8 @@
 #   card is another job's).
 # PLAN a: Ant's expert retrained with brax's PPO choices, then rolled out into 64 demos,
 #   and searches around the new defaults (the BC warm start: docs/recipes.md): the
-#   generator's step on Ant and HalfCheetah, HalfCheetah with BC's input statistics kept;
-#   on Walker2d the warm start with BC's statistics (its step, a std floor) and its
-#   default's discriminator step.
+#   generator's step on Ant, HalfCheetah and Walker2d, HalfCheetah with BC's input
+#   statistics kept; on Walker2d a std floor and the discriminator's step.
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
 # PLAN b: Ant's default and its generator's step on the demos PLAN a made (OUT_A/demos,
 #   passed as DEMOS=dir).
@@ -55,23 +54,21 @@ expert() {  # task ppo
   log "make_demos $1" $?
 }
 lr="learning_rate=3e-4,1e-4"
-warm=(--init-from-bc 100000)  # Walker2d's warm start, not its default (docs/recipes.md)
 if [ "$plan" = d ]; then
   for task in ant halfcheetah hopper swimmer walker2d; do default "$task" & done
 elif [ "$plan" = a ]; then
   expert ant brax &
-  search ant lr recipe "" "$lr" &
+  search ant lr recipe "" "learning_rate=3e-4,1e-4,3e-5" &
   search halfcheetah lr recipe "" "$lr" &
   search halfcheetah bc_stats recipe normalize_observations=false "" &
-  search walker2d warm_lr recipe normalize_observations=false "$lr" "${warm[@]}" &
+  search walker2d lr recipe "" "learning_rate=3e-5,1e-5" &
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
-  search walker2d warm_floor recipe normalize_observations=false,policy_min_std=0.2 "" \
-    "${warm[@]}" &
+  search walker2d floor recipe policy_min_std=0.2 "" &
 elif [ "$plan" = s ]; then
   expert ant brax &
-  search ant lr recipe "" "$lr" &
+  search ant lr recipe "" "learning_rate=3e-4,1e-4,3e-5" &
   search halfcheetah lr recipe "" "$lr" &
-  search walker2d warm_lr recipe normalize_observations=false "$lr" "${warm[@]}" &
+  search walker2d lr recipe "" "learning_rate=3e-5,1e-5" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default ant --demos "$demos/ant.npz" &
