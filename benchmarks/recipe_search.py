@@ -63,6 +63,8 @@ class Args:
   k: str = "0,10"
   """Controller gains, each a configuration of its own."""
   seeds: int = 2
+  first_seed: int = 0
+  """Seeds first_seed .. first_seed + seeds - 1, so a later probe can add seeds to one."""
   total_steps: int = 5_000_000
   """Env steps per run, at most (the wall-clock limit may stop sooner)."""
   chunks: int = 20
@@ -148,6 +150,8 @@ def main(args: Args) -> Path:
   cfg = RunConfig(env=args.env, algo="cgail", k=args.k, seeds=args.seeds, demos=args.demos,
                   eval_episodes=args.eval_episodes, init_from_bc=args.init_from_bc)
   cfg.validate()
+  if args.first_seed < 0:
+    raise ValueError(f"--first-seed must be >= 0, got {args.first_seed}")
   recipe = apply_static(build.imitation_recipe(cfg), static)
   expert_data = demos.load(args.env, args.demos)
   meta, expert_data = expert_data.meta, expert_data.replace(meta={})
@@ -159,7 +163,7 @@ def main(args: Args) -> Path:
   configs = [(point, k) for point in points for k in ks]
   hparams = [with_scalars(recipe.hparams, point, k) for point, k in configs
              for _ in range(args.seeds)]
-  seeds = [s for _ in configs for s in range(args.seeds)]
+  seeds = [s for _ in configs for s in range(args.first_seed, args.first_seed + args.seeds)]
   sweep = runner.place_sweep(alg, hparams, seeds, expert_data, 1)
   iters = max(1, math.ceil(args.total_steps / alg.steps_per_step / args.chunks))
   chunk = runner.chunk_program(alg, iters)
@@ -210,7 +214,8 @@ def main(args: Args) -> Path:
           if recipe.init_from_bc else "")
   table = (f"Commit {commit}. Task {args.env}; static overrides: {static_text}{warm}; "
            f"{len(hparams)} runs "
-           f"({len(configs)} configurations x {args.seeds} seeds), {steps[-1]:,} env steps "
+           f"({len(configs)} configurations x {args.seeds} seeds from {args.first_seed}), "
+           f"{steps[-1]:,} env steps "
            f"each ({len(steps)} of {args.chunks} chunks), {args.eval_episodes} deterministic "
            f"evaluation episodes per chunk; {wall:.0f} s wall, compilation included "
            f"(first chunk {chunk_times[0]:.0f} s, fastest {min(chunk_times):.0f} s).\n\n"
@@ -220,6 +225,7 @@ def main(args: Args) -> Path:
       f"recipe_search_{args.env}_{args.tag}", f"Recipe search: {args.env} ({args.tag})",
       table, {"static": {k: list(v) if isinstance(v, tuple) else v for k, v in static.items()},
               "recipe": build.recipe_record(cfg, recipe), "configs": data, "steps": steps,
+              "curves": norm.tolist(),  # [configuration, seed, chunk], configurations as "configs"
               "walls": walls, "commit": commit, "wall_s": wall}, command)
 
 
