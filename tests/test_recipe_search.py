@@ -2,28 +2,12 @@
 and scalars they give, the table's numbers against a hand computation, and user errors as
 one ``error:`` line before anything compiles."""
 
-import importlib.util
-import sys
-
 import numpy as np
 import pytest
+import recipe_search as search  # benchmarks/ is on pytest's pythonpath (pyproject)
 
 from cgail_jax import recipes
 from cgail_jax.host import cli
-
-from conftest import ROOT
-
-
-def load_script():
-  spec = importlib.util.spec_from_file_location("recipe_search",
-                                                ROOT / "benchmarks" / "recipe_search.py")
-  module = importlib.util.module_from_spec(spec)
-  sys.modules[spec.name] = module  # dataclasses look their module up while building Args
-  spec.loader.exec_module(module)
-  return module
-
-
-search = load_script()
 
 
 def test_static_values_parse_to_sizes_switches_and_numbers():
