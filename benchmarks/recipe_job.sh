@@ -53,22 +53,22 @@ expert() {  # task ppo
     --episodes 64 --out "$out/demos/$1.npz" >> "$out/expert_$1.log" 2>&1
   log "make_demos $1" $?
 }
-lr="learning_rate=3e-4,1e-4"
+lr="learning_rate=3e-4,1e-4" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
 if [ "$plan" = d ]; then
   for task in ant halfcheetah hopper swimmer walker2d; do default "$task" & done
 elif [ "$plan" = a ]; then
   expert ant brax &
-  search ant lr recipe "" "learning_rate=3e-4,1e-4,3e-5" &
+  search ant lr recipe "" "$ant_lr" &
   search halfcheetah lr recipe "" "$lr" &
   search halfcheetah bc_stats recipe normalize_observations=false "" &
-  search walker2d lr recipe "" "learning_rate=3e-5,1e-5" &
+  search walker2d lr recipe "" "$walker_lr" &
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d floor recipe policy_min_std=0.2 "" &
 elif [ "$plan" = s ]; then
   expert ant brax &
-  search ant lr recipe "" "learning_rate=3e-4,1e-4,3e-5" &
+  search ant lr recipe "" "$ant_lr" &
   search halfcheetah lr recipe "" "$lr" &
-  search walker2d lr recipe "" "learning_rate=3e-5,1e-5" &
+  search walker2d lr recipe "" "$walker_lr" &
 else
   demos=${DEMOS:?PLAN b needs DEMOS=the directory of PLAN a\'s demos}
   default ant --demos "$demos/ant.npz" &
