@@ -7,7 +7,8 @@
 # PLAN a: Ant's expert retrained with brax's PPO choices, then rolled out into 64 demos,
 #   and searches around the new defaults (the BC warm start: docs/recipes.md): the
 #   generator's step on Ant, HalfCheetah and Walker2d, HalfCheetah with BC's input
-#   statistics kept; on Walker2d a std floor and the discriminator's step.
+#   statistics kept; on Walker2d and Ant a gradient penalty (0 or 10), on Walker2d the
+#   discriminator's step.
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
 # PLAN b: Ant's default and its generator's step on the demos PLAN a made (OUT_A/demos,
 #   passed as DEMOS=dir).
@@ -63,7 +64,8 @@ elif [ "$plan" = a ]; then
   search halfcheetah bc_stats recipe normalize_observations=false "" &
   search walker2d lr recipe "" "$walker_lr" &
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
-  search walker2d floor recipe policy_min_std=0.2 "" &
+  search walker2d gp recipe gradient_penalty=true "grad_penalty=0,10" &
+  search ant gp recipe gradient_penalty=true "grad_penalty=0,10" &
 elif [ "$plan" = s ]; then
   expert ant brax &
   search ant lr recipe "" "$ant_lr" &
