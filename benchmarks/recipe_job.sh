@@ -8,7 +8,7 @@
 #   and searches around the new defaults (the BC warm start: docs/recipes.md): the
 #   generator's step on Ant, HalfCheetah and Walker2d, HalfCheetah with BC's input
 #   statistics kept; on Walker2d and Ant a gradient penalty (0 or 10), on Walker2d the
-#   discriminator's step.
+#   discriminator's step, and the penalty on 128 demos rolled out first from its expert.
 # PLAN s: plan a's Ant expert and three of its searches, four processes for a shorter job.
 # PLAN b: Ant's default and its generator's step on the demos PLAN a made (OUT_A/demos,
 #   passed as DEMOS=dir).
@@ -66,6 +66,12 @@ elif [ "$plan" = a ]; then
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d gp recipe gradient_penalty=true "grad_penalty=0,10" &
   search ant gp recipe gradient_penalty=true "grad_penalty=0,10" &
+  (timeout 90 python experiments/make_demos.py --env walker2d --solver tuned --episodes 128 \
+     --out "$out/demos/walker2d_128.npz" > "$out/demos_walker2d_128.log" 2>&1
+   log "make_demos walker2d 128" $?
+   seconds=$((seconds - 90))
+   search walker2d gp_demos128 recipe gradient_penalty=true "grad_penalty=0,10" \
+     --demos "$out/demos/walker2d_128.npz") &
 elif [ "$plan" = s ]; then
   expert ant brax &
   search ant lr recipe "" "$ant_lr" &
