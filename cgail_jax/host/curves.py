@@ -23,9 +23,8 @@ from cgail_jax.host import rundir, sharding
 FILENAME = "curves.png"
 SCORES = ("eval/normalized_score", "eval/return", "env/episode_return")  # first one present
 D_EXPERT, D_POLICY = "disc/expert_D", "disc/policy_D"
-# One drawing takes 0.3-0.6 s on a CPU core, about 15% of a short run's host loop when it
-# followed every chunk (benchmarks/results/test_suite-2026-12-21-cpu-4.md): the loop
-# redraws at most this often, and when it stops.
+# Drawing is slow beside a short run's chunks (docs/decisions.md, "The host loop"): the
+# loop redraws at most this often, and when it stops.
 EVERY_S = 30.0
 
 
