@@ -50,11 +50,16 @@ expert() {  # task ppo
     --total-steps 80000000 --chunks 16 --eval-episodes 64 --max-seconds $((seconds - 90)) \
     --out "$out/expert_run_$1" --save-expert "$out/experts/$1" > "$out/expert_$1.log" 2>&1
   log "train_expert $1 $2" $?
-  timeout 90 python experiments/make_demos.py --env "$1" --expert-dir "$out/experts/$1" \
-    --episodes 64 --out "$out/demos/$1.npz" >> "$out/expert_$1.log" 2>&1
-  log "make_demos $1" $?
+  rollout "$1" "$out/expert_$1.log" --env "$1" --expert-dir "$out/experts/$1" --episodes 64 \
+    --out "$out/demos/$1.npz"
 }
-lr="learning_rate=3e-4,1e-4" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
+rollout() {  # name log [make_demos flags]: demos within 90 s, appended to log
+  local name=$1 logfile=$2
+  shift 2
+  timeout 90 python experiments/make_demos.py "$@" >> "$logfile" 2>&1
+  log "make_demos $name" $?
+}
+lr="learning_rate=3e-4,1e-4" gp="grad_penalty=0,10" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
 if [ "$plan" = d ]; then
   for task in ant halfcheetah hopper swimmer walker2d; do default "$task" & done
 elif [ "$plan" = a ]; then
@@ -64,13 +69,12 @@ elif [ "$plan" = a ]; then
   search halfcheetah bc_stats recipe normalize_observations=false "" &
   search walker2d lr recipe "" "$walker_lr" &
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
-  search walker2d gp recipe gradient_penalty=true "grad_penalty=0,10" &
-  search ant gp recipe gradient_penalty=true "grad_penalty=0,10" &
-  (timeout 90 python experiments/make_demos.py --env walker2d --solver tuned --episodes 128 \
-     --out "$out/demos/walker2d_128.npz" > "$out/demos_walker2d_128.log" 2>&1
-   log "make_demos walker2d 128" $?
-   seconds=$((seconds - 90))
-   search walker2d gp_demos128 recipe gradient_penalty=true "grad_penalty=0,10" \
+  search walker2d gp recipe gradient_penalty=true "$gp" &
+  search ant gp recipe gradient_penalty=true "$gp" &
+  (rollout "walker2d 128" "$out/demos_walker2d_128.log" --env walker2d --solver tuned \
+     --episodes 128 --out "$out/demos/walker2d_128.npz"
+   seconds=$((seconds - 90))  # the rollout's 90 s come out of this search's bound
+   search walker2d gp_demos128 recipe gradient_penalty=true "$gp" \
      --demos "$out/demos/walker2d_128.npz") &
 elif [ "$plan" = s ]; then
   expert ant brax &
