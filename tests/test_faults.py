@@ -60,18 +60,9 @@ def wait_for(predicate, process, seconds=240.0):
     time.sleep(0.02)
 
 
-@pytest.mark.parametrize("signum, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
-def test_a_signal_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run(
-    tmp_path, straight, signum, code):
-  out = tmp_path / "run"
-  process = subprocess.Popen([sys.executable, str(RUN_PY), *FLAGS, "--out", str(out)],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                             cwd=tmp_path)
-  wait_for(lambda: (out / "checkpoints" / "chunk_000001" / "done").is_file(), process)
-  process.send_signal(signum)
-  _, err = process.communicate(timeout=240)
-  assert process.returncode == code, err
-  name = signal.Signals(signum).name
+def assert_stopped_after_a_chunk_and_resumes(out, straight, err, name):
+  """``err``: a run's stderr, stopped by signal ``name`` mid-chunk; its hinted resume (run
+  in this process) must end where an uninterrupted run does."""
   assert f"{name}: stopping after this chunk" in err  # the flag, not a hard stop
   last = err.strip().splitlines()[-1]
   match = re.fullmatch(rf"{name}: stopped after chunk (\d), whose checkpoint is kept; "
@@ -83,9 +74,44 @@ def test_a_signal_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_ru
   assert json.loads((out / "eval.json").read_text())["chunks_done"] == done
   assert len(rundir.read_metrics(out)["env_steps"]) == done
   command = shlex.split(match.group(2))
-  assert command[:2] == ["python", str(RUN_PY)] and command[2:] == ["--resume", str(out)]
+  assert command[:2] in (["python", str(RUN_PY)], ["python", "experiments/run.py"])
+  assert command[2:] == ["--resume", str(out)]
   runner.run(RunConfig(resume=out))  # the hinted command's run, in this process
   assert_same_run(straight, out)
+
+
+def test_sigterm_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run(
+    tmp_path, straight):
+  """A real process and a real signal, as a scheduler sends it."""
+  out = tmp_path / "run"
+  process = subprocess.Popen([sys.executable, str(RUN_PY), *FLAGS, "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                             cwd=tmp_path)
+  wait_for(lambda: (out / "checkpoints" / "chunk_000001" / "done").is_file(), process)
+  process.send_signal(signal.SIGTERM)
+  _, err = process.communicate(timeout=240)
+  assert process.returncode == 143, err
+  assert_stopped_after_a_chunk_and_resumes(out, straight, err, "SIGTERM")
+
+
+def test_sigint_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run(
+    tmp_path, straight, monkeypatch, capfd):
+  """Ctrl-C, raised in this process as the second chunk's metrics come back (the handler is
+  the one a real process installs; a real signal to a real process is SIGTERM's test)."""
+  check, calls = rundir.check_finite, []
+
+  def interrupted_in_the_second(metrics, where):
+    calls.append(where)
+    if len(calls) == 2:
+      signal.raise_signal(signal.SIGINT)
+    check(metrics, where)
+
+  monkeypatch.setattr(rundir, "check_finite", interrupted_in_the_second)
+  out = tmp_path / "run"
+  assert cli.guarded(lambda: runner.run(RunConfig(**CFG, out=out))) == 130
+  monkeypatch.setattr(rundir, "check_finite", check)
+  # the handler writes to fd 2
+  assert_stopped_after_a_chunk_and_resumes(out, straight, capfd.readouterr().err, "SIGINT")
 
 
 KILL_WHILE_SAVING_CHUNK_2 = """
@@ -157,14 +183,14 @@ def test_a_signal_before_the_loop_stops_at_once(capsys):
                                              "was made; nothing to resume")
 
 
-def test_out_under_a_file_is_one_line_and_exit_2(tmp_path):
+def test_out_under_a_file_is_one_line_and_exit_2(tmp_path, capsys):
+  import tyro
   (tmp_path / "notes.txt").write_text("mine")
-  bad = subprocess.run([sys.executable, str(RUN_PY), "--env", "pointmass", "--out",
-                        str(tmp_path / "notes.txt" / "run")],
-                       capture_output=True, text=True, cwd=tmp_path)
-  assert bad.returncode == 2, bad.stderr
-  assert bad.stderr.strip() == (f"error: --out {tmp_path}/notes.txt/run: {tmp_path}/notes.txt "
-                                "is a file, not a folder")
+  argv = ["--env", "pointmass", "--out", str(tmp_path / "notes.txt" / "run")]
+  code = cli.guarded(lambda: runner.run(tyro.cli(RunConfig, args=argv)))  # run.py's line
+  assert code == 2
+  assert capsys.readouterr().err.strip() == (
+      f"error: --out {tmp_path}/notes.txt/run: {tmp_path}/notes.txt is a file, not a folder")
   assert (tmp_path / "notes.txt").read_text() == "mine"
 
 
@@ -221,6 +247,9 @@ def test_help_is_quiet_with_one_default_per_flag_and_every_task():
     assert described.count("default") <= 1 + described.count("(default: default)"), flag
   for task in envs.TASKS:
     assert task in flags["--env"], task
+  for flag in ("--env", "--algo", "--k", "--seeds", "--preset", "--resume", "--force",
+               "--init-from-bc", "--disc-updates"):
+    assert flag in flags, flag
 
 
 def test_the_cpu_note_makes_no_estimate_of_its_own(tmp_path, capsys):

@@ -221,15 +221,15 @@ def test_user_errors_stop_before_running(capsys, tmp_path, setup, overrides, mes
   assert sorted(tmp_path.rglob("*")) == before  # nothing ran, nothing was written
 
 
-def test_script_refuses_to_overwrite(tmp_path):
+def test_script_refuses_to_overwrite(tmp_path, capsys):
+  import tyro
   (tmp_path / TASK).mkdir()
   (tmp_path / TASK / "reference.json").write_text("{}")
-  proc = subprocess.run(
-      [sys.executable, str(ROOT / "experiments" / "reproduce.py"), "--env", TASK,
-       "--results", str(tmp_path), "--runs-dir", str(tmp_path / "runs")],
-      capture_output=True, text=True, cwd=tmp_path, timeout=120)
-  assert proc.returncode == cli.EXIT_USAGE
-  assert proc.stderr.strip().splitlines()[-1] == (
+  argv = ["--env", TASK, "--results", str(tmp_path), "--runs-dir", str(tmp_path / "runs")]
+  code = cli.guarded(lambda: reproduce.reproduce(tyro.cli(reproduce.Args, args=argv),
+                                                 "pytest"))  # experiments/reproduce.py's line
+  assert code == cli.EXIT_USAGE
+  assert capsys.readouterr().err.strip().splitlines()[-1] == (
       f"error: {tmp_path / TASK}: results exist (pass --force to replace them, or another "
       "--results)")
   assert (tmp_path / TASK / "reference.json").read_text() == "{}"

@@ -1,10 +1,9 @@
 """experiments/run.py's bad inputs: one clear line, exit 2, nothing written or lost."""
 
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+import tyro
 
 from cgail_jax.host import cli, build, runner, rundir
 from cgail_jax.host.config import RunConfig
@@ -81,17 +80,13 @@ def test_existing_run_directory_is_not_overwritten(capsys, tmp_path):
   assert [p.name for p in out.iterdir()] == ["precious.csv"]
 
 
-def test_command_line_exit_code_and_help(tmp_path):
-  script = str(ROOT / "experiments" / "run.py")
-  bad = subprocess.run([sys.executable, script, "--env", "nope", "--out", str(tmp_path / "r")],
-                       capture_output=True, text=True, cwd=tmp_path)
-  assert bad.returncode == 2
-  assert bad.stderr.strip().splitlines()[-1].startswith("error: unknown task 'nope'")
-  helped = subprocess.run([sys.executable, script, "--help"], capture_output=True, text=True)
-  assert helped.returncode == 0
-  for flag in ("--env", "--algo", "--k", "--seeds", "--preset", "--resume", "--force",
-               "--init-from-bc", "--disc-updates"):
-    assert flag in helped.stdout
+def test_an_unknown_task_on_the_command_line_is_one_line_and_exit_2(tmp_path, capsys):
+  # run.py's own line, in this process (its --help runs as a process in test_faults)
+  argv = ["--env", "nope", "--out", str(tmp_path / "r")]
+  assert cli.guarded(lambda: runner.run(tyro.cli(RunConfig, args=argv))) == 2
+  assert capsys.readouterr().err.strip().splitlines()[-1].startswith(
+      "error: unknown task 'nope'")
+  assert not (tmp_path / "r").exists()
 
 
 def test_git_commit_from_the_environment_wins(monkeypatch):

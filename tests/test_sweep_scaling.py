@@ -3,8 +3,6 @@ one ``error:`` line with exit 2, before any device is measured. (The timed path 
 benchmark's CPU smoke in its docstring: it compiles one program per device count.)"""
 
 import importlib.util
-import os
-import subprocess
 import sys
 from pathlib import Path
 
@@ -45,17 +43,17 @@ def test_a_bad_flag_is_one_error_line_and_exit_2_in_process(capsys):
     assert err.startswith(message) and err.count("\n") == 1 and not out, (out, err)
 
 
-def test_more_devices_than_jax_sees_exits_2_from_the_command_line():
-  flags = os.environ.get("XLA_FLAGS", "")
-  env = dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count=4",
-             JAX_PLATFORMS="cpu")
-  proc = subprocess.run([sys.executable, str(SCRIPT), "--task", "pointmass",
-                         "--device-counts", "1,8", "--no-save"],
-                        capture_output=True, text=True, env=env, cwd=ROOT, timeout=120)
-  assert proc.returncode == 2, proc.stderr[-2000:]
-  errors = [l for l in proc.stderr.splitlines() if l.startswith("error:")]
-  assert errors == ["error: --device-counts 1,8: 8 devices asked for, JAX sees 4 device(s)"]
-  assert "RESULT" not in proc.stdout
+def test_more_devices_than_jax_sees_exits_2_before_any_is_measured(capsys):
+  # The count comes from the child process the script asks; this one's, like the tests',
+  # sees one CPU device.
+  from cgail_jax.host import cli
+  script = load_script()
+  args = script.Args(task="pointmass", device_counts="1,2", save=False)
+  assert cli.guarded(lambda: script.main(args)) == 2
+  out, err = capsys.readouterr()
+  assert err.splitlines() == ["error: --device-counts 1,2: 2 devices asked for, JAX sees 1 "
+                              "device(s)"]
+  assert "RESULT" not in out
 
 
 def test_saving_twice_on_one_day_and_device_keeps_the_first_files(tmp_path, monkeypatch):
