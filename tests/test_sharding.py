@@ -1,10 +1,9 @@
 """A sweep sharded over 4 (fake CPU) devices equals the unsharded sweep, run by run, and
 its state is laid out over the 4 devices; the same sweep run by two processes of two
 devices each (``--distributed``, as on two hosts) gives the same results as on one device,
-process 0 alone writes the run directory, and both resume from it; every process of such a
-run builds an MJX task on its own device and jits it. XLA's device count is
-fixed when jax starts, so these run in subprocesses with
---xla_force_host_platform_device_count."""
+process 0 alone writes the run directory, both resume from it, and each builds an MJX task
+on its own devices and jits it. XLA's device count is fixed when jax starts, so these run
+in subprocesses with --xla_force_host_platform_device_count."""
 
 import json
 import os
@@ -89,26 +88,18 @@ runner.run(cfg)
 first = json.loads((out / "eval.json").read_text())["runs"] if pid == 0 else None
 # --resume of the finished run: both processes restore its checkpoint and evaluate it again
 runner.run(RunConfig(env="pointmass", resume=out, **cluster))
-print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
-                              "local": jax.local_device_count(), "first_runs": first}))
-'''.replace("@SWEEP@", SWEEP)
-
-
-# One process of a two-process run that builds an MJX task and jits its reset (argv:
-# process id, coordinator port).
-MJX_HOST = r'''
-import json, sys
-import jax, numpy as np
+# an MJX task, built and its reset jitted in every process
+import numpy as np
 from cgail_jax import envs
-from cgail_jax.host import sharding
-sharding.initialize(f"localhost:{sys.argv[2]}", 2, int(sys.argv[1]))
 env = envs.make("swimmer")
 arrays = [x for x in jax.tree_util.tree_leaves(env.sys) if isinstance(x, jax.Array)]
 obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
-print("RESULT " + json.dumps({"arrays": len(arrays),
+print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
+                              "local": jax.local_device_count(), "first_runs": first,
+                              "arrays": len(arrays),
                               "addressable": sum(x.is_fully_addressable for x in arrays),
                               "obs": np.asarray(obs).tolist()}))
-'''
+'''.replace("@SWEEP@", SWEEP)
 
 
 def _env(devices: int) -> dict:
@@ -158,7 +149,8 @@ def test_sharded_sweep_equals_unsharded_and_spans_four_devices(one_host):
   assert result["env_leaf_devices"] == 4
 
 
-def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host, tmp_path):
+def test_two_processes_of_two_devices_run_the_sweep_as_one_does_and_jit_mjx(one_host,
+                                                                         tmp_path):
   out = tmp_path / "run"
   outputs = _two_processes(HOST, tmp_path, 2, str(out))
   results = [_result(stdout) for stdout, _ in outputs]
@@ -179,12 +171,9 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_process_does(one_host
   for one, two in ((one_host["returns_1"], two_hosts), (one_host["resumed_1"], resumed)):
     for a, b in zip(one, two):
       assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one, two)
-
-
-def test_every_process_of_a_two_process_run_builds_and_jits_an_mjx_task(tmp_path):
-  # mjx.put_model puts a model on jax.devices()[0], process 0's device: process 1 could not
-  # address it, and its jit of the env failed (found 2026-12-18 on halfcheetah).
-  results = [_result(out) for out, _ in _two_processes(MJX_HOST, tmp_path, 1)]
+  # Every process builds an MJX task and jits it: mjx.put_model put a model on
+  # jax.devices()[0], process 0's device, which process 1 could not address, and its jit of
+  # the env failed (found 2026-12-18 on halfcheetah).
   for r in results:
     assert r["arrays"] > 0 and r["addressable"] == r["arrays"], r
     assert len(r["obs"]) == 8 and all(abs(x) < 1e3 for x in r["obs"])
