@@ -7,7 +7,8 @@
 #   slowed each other several times over (results/recipe_defaults_gpu/README.md).
 # PLAN a: searches around the defaults, side by side: on Walker2d the generator's step, the
 #   discriminator's, a gradient penalty (0 or 10), and the penalty on 128 demos rolled out
-#   first from its expert; on Ant the generator's step.
+#   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
+#   the discriminator's crossed with a policy delay (0 or 20 iterations).
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
@@ -19,8 +20,8 @@ seconds=$1 out=$2 plan=${3:-t}
 mkdir -p "$out" || exit 2
 out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
-share=0.9  # of the card's memory a process takes; plan a runs five programs
-[ "$plan" = a ] && share=0.18
+share=0.9  # of the card's memory a process takes; plan a runs six programs
+[ "$plan" = a ] && share=0.15
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
@@ -51,6 +52,7 @@ if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
 else
   search ant lr recipe "" "$ant_lr" &
+  search ant dlr_delay recipe "" "disc_learning_rate=3e-4,1e-4;policy_delay=0,20" &
   search walker2d lr recipe "" "$walker_lr" &
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d gp recipe gradient_penalty=true "$gp" &
