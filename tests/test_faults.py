@@ -60,9 +60,24 @@ def wait_for(predicate, process, seconds=240.0):
     time.sleep(0.02)
 
 
-def assert_stopped_after_a_chunk_and_resumes(out, straight, err, name):
-  """``err``: a run's stderr, stopped by signal ``name`` mid-chunk; its hinted resume (run
-  in this process) must end where an uninterrupted run does."""
+def signal_at_the_check_of_chunk(monkeypatch, signum, chunk):
+  """Raise ``signum`` in this process inside the loop, as chunk ``chunk``'s metrics are
+  checked (the handler is the one a real process installs)."""
+  check, calls = rundir.check_finite, []
+
+  def checked(metrics, where):
+    calls.append(where)
+    if len(calls) == chunk:
+      signal.raise_signal(signum)
+    check(metrics, where)
+
+  monkeypatch.setattr(rundir, "check_finite", checked)
+
+
+def assert_stopped_after_a_chunk_and_resumes(out, straight, err, name, script):
+  """``err``: a run's stderr, stopped by signal ``name`` mid-chunk; its hinted resume
+  (``python script --resume out``, run in this process) must end where an uninterrupted
+  run does."""
   assert f"{name}: stopping after this chunk" in err  # the flag, not a hard stop
   last = err.strip().splitlines()[-1]
   match = re.fullmatch(rf"{name}: stopped after chunk (\d), whose checkpoint is kept; "
@@ -73,9 +88,7 @@ def assert_stopped_after_a_chunk_and_resumes(out, straight, err, name):
   assert 1 <= done < CFG["chunks"]
   assert json.loads((out / "eval.json").read_text())["chunks_done"] == done
   assert len(rundir.read_metrics(out)["env_steps"]) == done
-  command = shlex.split(match.group(2))
-  assert command[:2] in (["python", str(RUN_PY)], ["python", "experiments/run.py"])
-  assert command[2:] == ["--resume", str(out)]
+  assert shlex.split(match.group(2)) == ["python", script, "--resume", str(out)]
   runner.run(RunConfig(resume=out))  # the hinted command's run, in this process
   assert_same_run(straight, out)
 
@@ -91,27 +104,21 @@ def test_sigterm_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run
   process.send_signal(signal.SIGTERM)
   _, err = process.communicate(timeout=240)
   assert process.returncode == 143, err
-  assert_stopped_after_a_chunk_and_resumes(out, straight, err, "SIGTERM")
+  assert_stopped_after_a_chunk_and_resumes(out, straight, err, "SIGTERM", str(RUN_PY))
 
 
 def test_sigint_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run(
     tmp_path, straight, monkeypatch, capfd):
-  """Ctrl-C, raised in this process as the second chunk's metrics come back (the handler is
-  the one a real process installs; a real signal to a real process is SIGTERM's test)."""
-  check, calls = rundir.check_finite, []
-
-  def interrupted_in_the_second(metrics, where):
-    calls.append(where)
-    if len(calls) == 2:
-      signal.raise_signal(signal.SIGINT)
-    check(metrics, where)
-
-  monkeypatch.setattr(rundir, "check_finite", interrupted_in_the_second)
+  """Ctrl-C in the second chunk, in this process (a real signal to a real process is
+  SIGTERM's test)."""
+  signal_at_the_check_of_chunk(monkeypatch, signal.SIGINT, 2)
   out = tmp_path / "run"
   assert cli.guarded(lambda: runner.run(RunConfig(**CFG, out=out))) == 130
-  monkeypatch.setattr(rundir, "check_finite", check)
+  monkeypatch.undo()
+  script = interrupts.script_command(RUN_PY)[1]  # relative to the working directory
   # the handler writes to fd 2
-  assert_stopped_after_a_chunk_and_resumes(out, straight, capfd.readouterr().err, "SIGINT")
+  assert_stopped_after_a_chunk_and_resumes(out, straight, capfd.readouterr().err, "SIGINT",
+                                           script)
 
 
 KILL_WHILE_SAVING_CHUNK_2 = """
@@ -290,15 +297,7 @@ def test_the_time_estimate_is_the_first_chunk_less_its_compilation(tmp_path, mon
 def test_train_expert_stops_on_sigterm_with_its_own_resume_command(tmp_path, monkeypatch,
                                                                    capsys):
   from cgail_jax.host import expert_run
-  check, calls = rundir.check_finite, []
-
-  def terminated_during_the_first(metrics, where):
-    calls.append(where)
-    if len(calls) == 1:  # inside the loop, as the first chunk ends
-      signal.raise_signal(signal.SIGTERM)
-    check(metrics, where)
-
-  monkeypatch.setattr(rundir, "check_finite", terminated_during_the_first)
+  signal_at_the_check_of_chunk(monkeypatch, signal.SIGTERM, 1)
   out, saved = tmp_path / "run", tmp_path / "expert"
   args = expert_run.Args(env="pointmass", chunks=3, total_steps=3 * 640, eval_episodes=2,
                          out=out, save_expert=saved)
