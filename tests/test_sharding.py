@@ -171,9 +171,8 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_does_and_jit_mjx(one_
   for one, two in ((one_host["returns_1"], two_hosts), (one_host["resumed_1"], resumed)):
     for a, b in zip(one, two):
       assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one, two)
-  # Every process builds an MJX task and jits it: mjx.put_model put a model on
-  # jax.devices()[0], process 0's device, which process 1 could not address, and its jit of
-  # the env failed (found 2026-12-18 on halfcheetah).
+  # Every process builds an MJX task and jits it (docs/known-problems.md: an MJX model on
+  # another process's device).
   for r in results:
     assert r["arrays"] > 0 and r["addressable"] == r["arrays"], r
     assert len(r["obs"]) == 8 and all(abs(x) < 1e3 for x in r["obs"])
