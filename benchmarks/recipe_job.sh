@@ -3,8 +3,8 @@
 #   [TASKS="t1 t2"] bash benchmarks/recipe_job.sh SECONDS OUT [PLAN]
 # PLAN t (default): run.py's default recipe (k = 0, 0.1, 1, 10 x 5 seeds, issue 41's
 #   command) on each task of TASKS (default: halfcheetah), one after another, each alone on
-#   the card: its scores after every chunk and its wall time. Five programs side by side
-#   slowed each other several times over (results/recipe_defaults_gpu/README.md).
+#   the card: its scores after every chunk and its wall time (five programs side by side
+#   slowed each other: benchmarks/results/shared_card_chunks-2026-12-21-NVIDIA_H200.md).
 # PLAN a: searches around the defaults, side by side: on Walker2d the generator's step, the
 #   discriminator's, a gradient penalty (0 or 10), and the penalty on 128 demos rolled out
 #   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
@@ -41,12 +41,6 @@ default() {  # task [run.py's other flags]
     --max-seconds "$seconds" --out "$out/run_$task" "$@" > "$out/run_$task.log" 2>&1
   log "run.py $task" $?
 }
-rollout() {  # name log [make_demos flags]: demos within 150 s, appended to log
-  local name=$1 logfile=$2
-  shift 2
-  timeout 150 python experiments/make_demos.py "$@" >> "$logfile" 2>&1
-  log "make_demos $name" $?
-}
 gp="grad_penalty=0,10" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
 if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
@@ -56,8 +50,9 @@ else
   search walker2d lr recipe "" "$walker_lr" &
   search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
   search walker2d gp recipe gradient_penalty=true "$gp" &
-  (rollout "walker2d 128" "$out/demos_walker2d_128.log" --env walker2d --solver tuned \
-     --episodes 128 --out "$out/demos/walker2d_128.npz"
+  (timeout 150 python experiments/make_demos.py --env walker2d --solver tuned --episodes 128 \
+     --out "$out/demos/walker2d_128.npz" > "$out/demos_walker2d_128.log" 2>&1
+   log "make_demos walker2d 128" $?
    seconds=$((seconds - 150))  # the rollout's 150 s come out of this search's bound
    search walker2d gp_demos128 recipe gradient_penalty=true "$gp" \
      --demos "$out/demos/walker2d_128.npz") &
