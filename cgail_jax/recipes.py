@@ -135,17 +135,18 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
       total_steps=total_steps, init_from_bc=init_from_bc)
 
 
-# Budgets: 1e7 env steps as imitation's benchmark, Swimmer 3e6 (where it was measured).
+# Budgets: 1e7 env steps as imitation's benchmark; Swimmer 3e6 (where it was measured) and
+# HalfCheetah 5e6, so that each fits one 10-minute GPU job (docs/recipes.md).
 # The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant,
-# HalfCheetah and Walker2d start from BC's policy (BC's own 100,000 steps); Ant's and
-# Walker2d's PPO keep BC's input statistics, whose drift undid the warm start; Walker2d's
-# held over seeds only at a tenth of the expert's step, Ant's on its new demos likewise
-# (docs/recipes.md).
+# HalfCheetah and Walker2d start from BC's policy (BC's own 100,000 steps), and PPO keeps
+# BC's input statistics, whose drift undid the warm start; Walker2d's held over seeds only
+# at a tenth of the expert's step, Ant's on its new demos likewise (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
     "ant": _from_expert("ant", 10_000_000, init_from_bc=100_000,
                         normalize_observations=False, learning_rate=3e-5),
-    "halfcheetah": _from_expert("halfcheetah", 10_000_000, init_from_bc=100_000),
+    "halfcheetah": _from_expert("halfcheetah", 5_000_000, init_from_bc=100_000,
+                                normalize_observations=False),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
     "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=100_000,

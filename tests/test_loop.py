@@ -17,16 +17,18 @@ class Clock:
     return self.now
 
 
-@pytest.mark.parametrize("durations, max_seconds, chunks_done", [
-    ([10, 10, 10, 10, 10], 25.0, 2),   # after 2 chunks (20 s) a third would end at 30 > 25
-    ([10, 10, 10, 10, 10], 30.0, 3),   # 30 s exactly: the third ends on the limit
-    ([40, 5, 5, 5, 5], 57.0, 1),       # the first chunk (it compiles) is all it knows
-    ([40, 5, 5, 5, 5], 82.0, 5),       # then the fastest chunk times the next
-    ([10, 10, 10], 0.0, 1),            # at least one chunk
-    ([10, 10, 10], None, 3),
+@pytest.mark.parametrize("durations, max_seconds, setup, chunks_done", [
+    ([10, 10, 10, 10, 10], 25.0, None, 2),  # after 2 chunks (20 s) a third would end at 30
+    ([10, 10, 10, 10, 10], 30.0, None, 3),  # 30 s exactly: the third ends on the limit
+    ([40, 5, 5, 5, 5], 57.0, None, 1),      # the first chunk (it compiles) is all it knows
+    ([40, 5, 5, 5, 5], 82.0, None, 5),      # then the fastest chunk times the next
+    ([10, 10, 10], 0.0, None, 1),           # at least one chunk
+    ([10, 10, 10], None, None, 3),
+    ([10, 10, 10, 10, 10], 30.0, 8.0, 2),   # the caller's 8 s of set-up count: 28 + 10 > 30
+    ([10, 10, 10], 5.0, 8.0, 1),            # set-up alone past the limit: still one chunk
 ])
 def test_stops_when_the_next_chunk_would_pass_max_seconds(tmp_path, monkeypatch, durations,
-                                                          max_seconds, chunks_done):
+                                                          max_seconds, setup, chunks_done):
   clock = Clock()
   monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=clock.time))
   steps = iter(durations)
@@ -36,9 +38,11 @@ def test_stops_when_the_next_chunk_would_pass_max_seconds(tmp_path, monkeypatch,
     return state + 1, key, {"loss": jnp.asarray(0.0)}
 
   run = rundir.RunDir.create(tmp_path / "run", {})
+  started = None if setup is None else clock.now - setup
   state, _, done = loop.train_loop(run, chunk_fn, jnp.asarray(0), jnp.asarray(0),
                                    start_chunk=0, num_chunks=len(durations),
-                                   env_steps_per_chunk=1, max_seconds=max_seconds)
+                                   env_steps_per_chunk=1, max_seconds=max_seconds,
+                                   started=started)
   assert done == chunks_done and int(state) == chunks_done
 
 

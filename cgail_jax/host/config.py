@@ -112,8 +112,9 @@ class RunConfig:
   resume: Path | None = None
   """Continue the run in this directory (its config.json wins over the other flags)."""
   max_seconds: float | None = None
-  """Stop after the chunk that passes this wall time, or before one that would (timed by the
-  fastest chunk so far); --resume continues."""
+  """Stop after the chunk that passes this wall time, counted from the run's start (set-up,
+  compilation and evaluations included), or before one that would (timed by the fastest
+  chunk so far); --resume continues."""
   force: bool = False
   """Replace an existing --out directory."""
 

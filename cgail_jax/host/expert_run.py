@@ -10,6 +10,7 @@ import dataclasses
 import math
 import shutil
 import sys
+import time
 from pathlib import Path
 from typing import Annotated
 
@@ -71,8 +72,9 @@ class Args:
   save_expert: Path | None = None
   """Also write the final expert here, e.g. data/experts/hopper (refused if present, unless --force)."""
   max_seconds: float | None = None
-  """Stop after the chunk that passes this wall time, or before one that would (timed by the
-  fastest chunk so far); --resume continues."""
+  """Stop after the chunk that passes this wall time, counted from the run's start (set-up,
+  compilation and evaluations included), or before one that would (timed by the fastest
+  chunk so far); --resume continues."""
   force: bool = False
   """Replace an existing --out run directory or --save-expert directory."""
   keep: str = "best"
@@ -116,6 +118,7 @@ def _settings_dict(task: str, solver: str):
 
 
 def main(args: Args) -> None:
+  began = time.time()  # --max-seconds counts the set-up too
   commit = cli.git_commit()  # the code this process runs; the checkout may move on meanwhile
   interrupts.forget()
   if args.resume is not None:
@@ -194,7 +197,7 @@ def main(args: Args) -> None:
     state, key, done = runner.train_chunks(
         run, chunk_fn, state, key, resume_command, num_chunks=args.chunks,
         env_steps_per_chunk=chunk_steps, evaluate=evaluate,
-        max_seconds=args.max_seconds, desc=f"expert {args.env}",
+        max_seconds=args.max_seconds, started=began, desc=f"expert {args.env}",
         postfix_key="eval/return_mean")
   except rundir.TrainingDiverged as e:
     if not kept:

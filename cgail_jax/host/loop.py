@@ -21,7 +21,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
                evaluate: Callable[[Any, int], dict] | None = None,
                summarize: Callable[[dict], dict] = rundir.host_scalars,
                max_seconds: float | None = None, desc: str = "train",
-               postfix_key: str | None = None, resume_command: Sequence[str] = ()):
+               postfix_key: str | None = None, resume_command: Sequence[str] = (),
+               started: float | None = None):
   """Runs chunks ``start_chunk .. num_chunks - 1`` and returns (state, key, chunks_done).
 
   After each chunk: non-finite metrics stop the run (``TrainingDiverged``, naming the
@@ -35,7 +36,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
 
   ``time/wall_s`` counts on from the run's previous sessions (the last value of its
   metrics.csv, ``rundir.cumulative_wall``) when ``start_chunk`` > 0, so the column is the
-  run's whole training time; ``max_seconds`` is this session's budget.
+  run's whole training time; ``max_seconds`` is this session's budget, counted from
+  ``started`` (a ``time.time()``; default: this call), so a caller can count its own set-up.
 
   SIGINT or SIGTERM (``interrupts``) stops it after the chunk that runs is saved; the
   caller writes what it writes at the end, then ``interrupts.raise_if_requested``. An
@@ -52,6 +54,7 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   wall_offset = (rundir.cumulative_wall(previous) or [0.0])[-1]
   interrupts.watch(run.path, resume_command, start_chunk)
   start = time.time()
+  budget_from = start if started is None else started
   done = start_chunk
   bar = tqdm(total=num_chunks, initial=start_chunk, desc=desc, unit="chunk",
              dynamic_ncols=True, disable=not sharding.is_main())
@@ -84,7 +87,7 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
         if chunk == start_chunk and done < num_chunks and sharding.is_main():
           bar.write(estimate(took, compiling.seconds, num_chunks - done))
         fastest = min(fastest, took)
-        elapsed = time.time() - start
+        elapsed = time.time() - budget_from
         signum = int(sharding.broadcast(np.int32(interrupts.requested() or 0)))
         if signum:  # process 0's signal stops every process after the same chunk
           interrupts.request(signum)

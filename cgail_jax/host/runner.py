@@ -177,6 +177,7 @@ def check_num_envs(config: PPOConfig, from_flag: bool) -> None:
 
 def run(cfg: RunConfig) -> Path:
   """Validates everything, then trains; returns the run directory."""
+  began = time.time()  # --max-seconds counts the set-up too (demos, envs, BC warm start)
   # The code this process runs is the checkout's now, not at the end of a run of hours
   # (commits may land meanwhile): config.json and eval.json both record this one.
   commit = cli.git_commit()
@@ -267,7 +268,7 @@ def run(cfg: RunConfig) -> Path:
       place=lambda tree: (sharding.place_state(tree["state"], sweep.mesh, sweep.num_runs),
                           sharding.put(tree["key"], sweep.per_run)),
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
-      desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
+      started=began, desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
       summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS))
   if not hasattr(evaluate, "last"):
     evaluate(state, done)
