@@ -26,6 +26,7 @@ def test_interrupted_and_resumed_run_equals_uninterrupted(tmp_path):
   # max_seconds=0 stops after the first chunk, as an interruption would
   broken = runner.run(RunConfig(**cfg, out=tmp_path / "broken", max_seconds=0.0))
   assert json.loads((broken / "eval.json").read_text())["chunks_done"] == 1
+  assert not (broken / "start.json").exists()  # no warm start: nothing to score before
   resumed = runner.run(RunConfig(resume=broken))
   assert resumed == broken
   a, b = final_leaves(straight), final_leaves(broken)
@@ -63,6 +64,9 @@ def test_bc_warm_start_starts_near_the_expert(tmp_path):
   score = lambda p: json.loads((p / "eval.json").read_text())["runs"][0]["normalized_score"]
   # one GAIL iteration from a fresh policy scores about 0 (-0.14 when measured); from BC:
   assert score(warm) > 0.9, score(warm)
+  start = json.loads((warm / "start.json").read_text())  # the BC policy, before any step
+  assert [r["run"] for r in start["runs"]] == ["k=1,seed=0"]
+  assert start["runs"][0]["normalized_score"] > 0.9 and start["eval_episodes"] == 4
 
 
 def test_run_records_the_commit_it_started_with(tmp_path, monkeypatch):

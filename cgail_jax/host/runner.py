@@ -39,6 +39,27 @@ RUN_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "run.py"
 PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/entropy")
 
 
+START_KEY = 19_999  # the warm-started policies' evaluation before training; chunk i's: 10_000 + i
+
+
+def warm_start_record(run_dir: rundir.RunDir, returns, pairs, labels, meta,
+                      episodes: int) -> None:
+  """start.json: every run's BC-warm-started policy scored before any adversarial step
+  (returns [runs(+padding), episodes]), and one line saying its mean and lowest."""
+  returns = np.asarray(sharding.to_host(returns))[:len(pairs)]
+  means = returns.mean(axis=1)
+  norm = np.asarray(scores.normalized_score(means, meta))
+  run_dir.write_json("start.json", {
+      "what": "each run's policy after its BC warm start, before any adversarial step",
+      "eval_episodes": episodes, "key": START_KEY,
+      "runs": [{"run": label, "return_mean": float(m), "normalized_score": float(n)}
+               for label, m, n in zip(labels, means, norm)]})
+  if sharding.is_main():
+    low = int(np.argmin(norm))
+    print(f"BC warm start, before training: normalised {norm.mean():.3f} mean, "
+          f"{norm[low]:.3f} lowest ({labels[low]})", file=sys.stderr)
+
+
 DISTRIBUTED_FLAGS = ("distributed", "coordinator_address", "num_processes", "process_id")
 
 
@@ -261,6 +282,11 @@ def run(cfg: RunConfig) -> Path:
       row[f"eval/normalized_score[{label}]"] = float(n)
     evaluate.last = (returns, norm)
     return row
+
+  warm = cfg.algo in ("gail", "cgail", "airl") and imitation_recipe(cfg).init_from_bc
+  if resume is None and warm:
+    warm_start_record(run_dir, eval_all(state, jax.random.PRNGKey(START_KEY)), pairs, labels,
+                      meta, cfg.eval_episodes)
 
   started = time.time()
   state, keys, done = train_chunks(
