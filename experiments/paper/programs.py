@@ -1,32 +1,31 @@
 """The programs of one task's Table 1 run: which ``runner.run`` calls, with what settings,
 in what order, and with what share of a deadline.
 
-Budgets and settings are the runner's defaults unless a flag overrides them. They come from
-HumanCompatibleAI imitation's tuned benchmark configs (``benchmarking/example_*_seals_*_
-best_hp_eval.json``), which the paper says it replicates. For GAIL on Hopper those are
+Budgets and settings are the runner's defaults (``recipes.IMITATION``, ``recipes.BC``,
+``recipes.DAGGER``; why each is what it is: docs/recipes.md) unless a flag overrides them.
+The paper says it replicates HumanCompatibleAI imitation's tuned benchmark configs
+(``benchmarking/example_*_seals_*_best_hp_eval.json``); for GAIL on Hopper those are
 ``total_timesteps`` 1e7, ``demo_batch_size`` 128, ``n_disc_updates_per_round`` 8, a PPO
 rollout (``rl.batch_size``) of 4096 env steps per round, PPO minibatch 512 x 20 epochs,
 lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
 
-* follows: 1e7 env steps per adversarial run (``recipes.IMITATION``; the pointmass
-  probe 4e5) and 8 discriminator steps per training iteration (``--disc-updates``);
+* follows: 1e7 env steps per adversarial run on Ant, Hopper and Walker2d (Swimmer and
+  HalfCheetah less, to fit one GPU job) and 8 discriminator steps per training iteration
+  (``--disc-updates``);
 * differs: the discriminator batch is 512 (``disc_batch_size``; imitation's Hopper 128);
-  PPO is the task's MJX expert recipe (``recipes.EXPERT``: Hopper 4096 envs x 20 steps x
-  4 unrolls = 327,680 env steps per iteration, not 4096: 1e7 steps are ~31 iterations,
-  which the runner rounds up to whole iterations per chunk, 40 (13.1M steps) at 20 chunks,
-  i.e. 320 discriminator steps where imitation takes ~19,500; lr 3e-4, 32 minibatches x 8
-  epochs, a 32x4 swish policy); AIRL shares GAIL's discriminator settings where imitation
-  tuned its own (Hopper: batch 2048, 16 updates, rollout 8192);
+  the generator is the task's MJX expert PPO at 256 envs (20,480 env steps an iteration),
+  with the per-task changes of ``recipes.IMITATION`` (a std floor, a BC warm start, a
+  smaller step); AIRL shares GAIL's discriminator settings where imitation tuned its own
+  (Hopper: batch 2048, 16 updates, rollout 8192);
 * AIRL alone trains on fixed-horizon episodes (``--fixed-horizon``: Ant, Hopper and
   Walker2d go on after a fall, as imitation's seals tasks do) and gives PPO the learned
   reward standardised by running statistics (``--normalize-reward``; imitation uses that
   output normalisation for GAIL and AIRL alike, but on fixed-horizon tasks: on our
   terminating ones a centred GAIL reward would pay for falling, so GAIL keeps the raw,
   positive -log(1 - D) of the paper). Evaluation is the standard task for every method;
-* BC is 1e5 gradient steps of batch 256 at lr 1e-3, HalfCheetah's of batch 64 at 8.1e-3
-  (``recipes.BC``; imitation: 20 epochs of batch 64 at a tuned lr); DAgger is 20
-  rounds of min(num_envs, 256) envs x 200 steps (1,024,000 env steps, 500 BC steps each,
-  beta halving per round; imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
+* BC is ``recipes.BC``'s gradient steps, batch and lr (imitation: 20 epochs of batch 64 at
+  a tuned lr); DAgger is ``recipes.DAGGER``'s rounds of min(num_envs, 256) envs x 200
+  steps, beta halving per round (imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
   episodes (imitation: 50).
 
 The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
@@ -64,7 +63,7 @@ class Args:
   seeds: int = 5
   """Seeds per method (0 .. seeds-1), vmapped within each program."""
   total_steps: int | None = None
-  """Env steps per GAIL, C-GAIL and AIRL run (None: the runner's, 1e7)."""
+  """Env steps per GAIL, C-GAIL and AIRL run (None: the task's recipe)."""
   bc_steps: int | None = None
   """BC gradient steps per run (None: the runner's, 1e5)."""
   dagger_steps: int | None = None
@@ -76,8 +75,9 @@ class Args:
   eval_episodes: int = _RUN.eval_episodes
   """Deterministic evaluation episodes per run after each chunk."""
   policy_min_std: float | None = None
-  """Floor of every method's policy std (None: the recipe's, 1e-3; run.py's
-  --policy-min-std), the same for all so the comparison stays fair."""
+  """Floor of every method's policy std (None: each method's own, as run.py's
+  --policy-min-std: the task's imitation recipe for GAIL, C-GAIL and AIRL, the expert's for
+  BC and DAgger); given, the same for every method, so the comparison stays fair."""
   policy_init_std: float | None = None
   """Every method's starting policy std (None: softplus(0) + the floor; run.py's
   --policy-init-std)."""
