@@ -42,13 +42,9 @@ PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/en
 START_KEY = 19_999  # the warm-started policies' evaluation before training; chunk i's: 10_000 + i
 
 
-def warm_start_record(run_dir: rundir.RunDir, returns, pairs, labels, meta,
-                      episodes: int) -> None:
+def warm_start_record(run_dir: rundir.RunDir, means, norm, labels, episodes: int) -> None:
   """start.json: every run's BC-warm-started policy scored before any adversarial step
-  (returns [runs(+padding), episodes]), and one line saying its mean and lowest."""
-  returns = np.asarray(sharding.to_host(returns))[:len(pairs)]
-  means = returns.mean(axis=1)
-  norm = np.asarray(scores.normalized_score(means, meta))
+  (mean return and normalised score per run), and one line saying its mean and lowest."""
   run_dir.write_json("start.json", {
       "what": "each run's policy after its BC warm start, before any adversarial step",
       "eval_episodes": episodes, "key": START_KEY,
@@ -271,11 +267,14 @@ def run(cfg: RunConfig) -> Path:
 
   eval_all = eval_program(alg, raw_env, cfg.eval_episodes)
 
-  def evaluate(state, chunk_index):
-    returns = sharding.to_host(eval_all(state, jax.random.PRNGKey(10_000 + chunk_index)))
-    returns = returns[:len(pairs)]  # drop the padding runs
+  def scored(state, key):
+    """Every run's episode returns, their means and normalised scores, padding dropped."""
+    returns = sharding.to_host(eval_all(state, jax.random.PRNGKey(key)))[:len(pairs)]
     means = returns.mean(axis=1)
-    norm = np.asarray(scores.normalized_score(means, meta))
+    return returns, means, np.asarray(scores.normalized_score(means, meta))
+
+  def evaluate(state, chunk_index):
+    returns, means, norm = scored(state, 10_000 + chunk_index)
     row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}
     for label, m, n in zip(labels, means, norm):
       row[f"eval/return[{label}]"] = float(m)
@@ -285,8 +284,7 @@ def run(cfg: RunConfig) -> Path:
 
   warm = cfg.algo in ("gail", "cgail", "airl") and imitation_recipe(cfg).init_from_bc
   if resume is None and warm:
-    warm_start_record(run_dir, eval_all(state, jax.random.PRNGKey(START_KEY)), pairs, labels,
-                      meta, cfg.eval_episodes)
+    warm_start_record(run_dir, *scored(state, START_KEY)[1:], labels, cfg.eval_episodes)
 
   started = time.time()
   state, keys, done = train_chunks(
