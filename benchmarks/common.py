@@ -72,10 +72,14 @@ def save_results(name: str, title: str, table: str, data: dict, command: str,
   stem = _unused_stem(stem)
   software = ("" if made_on else
               f" jax {jax.__version__}, Python {platform.python_version()}.")
-  header = (f"# {title}\n\nDate: {date}. Device: {count}x {device}.{software}\n"
+  # a precision the user set (JAX_DEFAULT_MATMUL_PRECISION) changes GPU numbers: say it
+  precision = None if made_on else jax.config.jax_default_matmul_precision
+  said = f", matmul precision {precision}" if precision else ""
+  header = (f"# {title}\n\nDate: {date}. Device: {count}x {device}{said}.{software}\n"
             f"Command: `{command}`\n\n")
   md = RESULTS / f"{stem}.md"
   md.write_text(header + table + "\n")
   (RESULTS / f"{stem}.json").write_text(json.dumps(
-      {"date": date, "device": device, "command": command, **data}, indent=2) + "\n")
+      {"date": date, "device": device, **({"matmul_precision": precision} if precision else {}),
+       "command": command, **data}, indent=2) + "\n")
   return md

@@ -2,7 +2,7 @@
 # One GPU job of the imitation-recipe work:
 #   [TASKS="t1 t2"] bash benchmarks/recipe_job.sh SECONDS OUT [PLAN]
 # PLAN t (default): run.py's default recipe (k = 0, 0.1, 1, 10 x 5 seeds, issue 41's
-#   command) on each task of TASKS (default: hopper), one after another, each alone on
+#   command) on each task of TASKS (default: halfcheetah), one after another, each alone on
 #   the card: its scores after every chunk and its wall time (five programs side by side
 #   slowed each other: benchmarks/results/shared_card_chunks-2026-12-21-NVIDIA_H200.md).
 # PLAN a: searches around the defaults, side by side: on Walker2d the generator's step, the
@@ -43,7 +43,7 @@ default() {  # task [run.py's other flags]
 }
 gp="grad_penalty=0,10" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
 if [ "$plan" = t ]; then
-  for task in ${TASKS:-hopper}; do default "$task"; done
+  for task in ${TASKS:-halfcheetah}; do default "$task"; done
 else
   search ant lr recipe "" "$ant_lr" &
   search ant dlr_delay recipe "" "disc_learning_rate=3e-4,1e-4;policy_delay=0,20" &

@@ -38,6 +38,7 @@ from cgail_jax.host.config import RunConfig
 PPO_STATIC = {f.name for f in dataclasses.fields(recipes.PPOConfig)}
 ADV_STATIC = {f.name for f in dataclasses.fields(recipes.AdversarialConfig)} - {
     "algo", "generator_control"}
+RECIPE_STATIC = {"fixed_horizon", "matmul_precision"}  # ImitationRecipe's own fields
 PPO_TRACED = {f.name for f in dataclasses.fields(recipes.PPOHParams)}
 ADV_TRACED = {"disc_learning_rate", "grad_penalty", "grad_penalty_target"}
 
@@ -55,7 +56,8 @@ class Args:
   """Static overrides of the task's imitation recipe, comma separated NAME=VALUE: PPOConfig
   fields (num_envs, unroll_length, num_unrolls, num_minibatches, num_epochs, fresh_resets,
   ...), AdversarialConfig fields (disc_hidden as 64x64, disc_updates, disc_batch_size,
-  disc_input_norm, replay_size, gradient_penalty, reward, normalize_reward), fixed_horizon."""
+  disc_input_norm, replay_size, gradient_penalty, reward, normalize_reward), fixed_horizon,
+  matmul_precision (default, high or highest)."""
   grid: str = ""
   """Traced scalars, NAME=V1,V2;NAME=V1,...: every combination is a configuration. Names:
   PPOHParams fields (learning_rate, entropy_cost, max_grad_norm, clip_eps, gae_lambda,
@@ -96,9 +98,12 @@ def parse_static(text: str) -> dict:
   out = {}
   for item in filter(None, (s.strip() for s in text.split(","))):
     name, sep, value = item.partition("=")
-    if not sep or name not in PPO_STATIC | ADV_STATIC | {"fixed_horizon"}:
+    if not sep or name not in PPO_STATIC | ADV_STATIC | RECIPE_STATIC:
       raise ValueError(f"--static {item!r}: expected NAME=VALUE with NAME a PPOConfig or "
-                       f"AdversarialConfig field or fixed_horizon")
+                       f"AdversarialConfig field, fixed_horizon or matmul_precision")
+    if name == "matmul_precision" and value not in recipes.MATMUL_PRECISIONS:
+      raise ValueError(f"--static {item!r}: matmul_precision must be one of "
+                       f"{', '.join(recipes.MATMUL_PRECISIONS)}")
     out[name] = parse_value(value)
   return out
 
@@ -120,7 +125,7 @@ def apply_static(recipe: recipes.ImitationRecipe, static: dict) -> recipes.Imita
   return dataclasses.replace(
       recipe, ppo=dataclasses.replace(recipe.ppo, **ppo),
       adversarial=dataclasses.replace(recipe.adversarial, **adv),
-      fixed_horizon=static.get("fixed_horizon", recipe.fixed_horizon))
+      **{k: static[k] for k in RECIPE_STATIC if k in static})
 
 
 def with_scalars(hparams, point: dict, k: float):
@@ -153,80 +158,82 @@ def main(args: Args) -> Path:
   if args.first_seed < 0:
     raise ValueError(f"--first-seed must be >= 0, got {args.first_seed}")
   recipe = apply_static(build.imitation_recipe(cfg), static)
-  expert_data = demos.load(args.env, args.demos)
-  meta, expert_data = expert_data.meta, expert_data.replace(meta={})
-  raw_env = envs.make(args.env)
-  spec = envs.task_spec(args.env)
-  train_env = (envs.make(args.env, fixed_horizon=True)
-               if recipe.fixed_horizon and spec.terminates else raw_env)
-  alg = build.build(cfg, train_env, expert_data, recipe)
-  configs = [(point, k) for point in points for k in ks]
-  hparams = [with_scalars(recipe.hparams, point, k) for point, k in configs
-             for _ in range(args.seeds)]
-  seeds = [s for _ in configs for s in range(args.first_seed, args.first_seed + args.seeds)]
-  sweep = runner.place_sweep(alg, hparams, seeds, expert_data, 1)
-  iters = max(1, math.ceil(args.total_steps / alg.steps_per_step / args.chunks))
-  chunk = runner.chunk_program(alg, iters)
-  eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
-  state, keys = sweep.state, sweep.keys
-  # the policies before any training (a warm start's BC score), on a key no chunk uses
-  start = np.asarray(scores.normalized_score(
-      np.asarray(eval_all(state, jax.random.PRNGKey(19_999))).mean(1)[:len(hparams)], meta))
-  print(f"start: best run {start.max():.2f}, mean {start.mean():.2f}", file=sys.stderr)
-  start = start.reshape(len(configs), args.seeds)
-  steps, walls, curves, chunk_times = [], [], [], []
-  for i in range(args.chunks):
-    if chunk_times and time.time() - started + min(chunk_times) > args.max_seconds:
-      break
-    t0 = time.time()
-    split = jax.vmap(jax.random.split)(keys)
-    state, _ = chunk(sweep.hparams, state, split[:, 1], sweep.expert_data)
-    keys = split[:, 0]
-    returns = np.asarray(eval_all(state, jax.random.PRNGKey(20_000 + i))).mean(1)
-    chunk_times.append(time.time() - t0)
-    steps.append((i + 1) * iters * alg.steps_per_step)
-    walls.append(time.time() - started)
-    curves.append(np.asarray(scores.normalized_score(returns[:len(hparams)], meta)))
-    print(f"chunk {i + 1}: {steps[-1]:,} steps, {walls[-1]:.0f} s, best run "
-          f"{curves[-1].max():.2f}, mean {curves[-1].mean():.2f}", file=sys.stderr)
-  if not curves:
-    raise RuntimeError("no chunk finished inside --max-seconds")
-  norm = np.stack(curves, 1).reshape(len(configs), args.seeds, -1)
-  rows, data = [], []
-  for (point, k), per_seed, at_start in zip(configs, norm, start):
-    result = summarize(np.asarray(steps), np.asarray(walls), per_seed)
-    data.append({"scalars": point, "k": k, "start": float(at_start.mean()), **result})
-  order = sorted(range(len(data)), key=lambda j: -data[j]["final"])
-  for j in order:
-    d = data[j]
-    label = ", ".join(f"{n}={v:g}" for n, v in d["scalars"].items()) or "recipe"
-    rows.append([label, f"{d['k']:g}", f"{d['start']:.3f}", f"{d['final']:.3f}",
-                 " ".join(f"{x:.2f}" for x in d["final_seeds"]), f"{d['best']:.3f}",
-                 f"{d['steps_to_0.9']:,}" if d["steps_to_0.9"] else "never",
-                 f"{d['seconds_to_0.9']:.0f}" if d["seconds_to_0.9"] else "-",
-                 f"{d['oscillation']:.3f}"])
-  table = common.markdown_table(
-      ["scalars", "k", "start", "final (mean)", "final per seed", "best", "steps to 0.9",
-       "s to 0.9", "oscillation (last 20%)"], rows)
-  wall = time.time() - started
-  static_text = ", ".join(f"{k}={v}" for k, v in static.items()) or "none (the recipe)"
-  warm = (f"; policies warm-started by {recipe.init_from_bc:,} BC steps"
-          if recipe.init_from_bc else "")
-  table = (f"Commit {commit}. Task {args.env}; static overrides: {static_text}{warm}; "
-           f"{len(hparams)} runs "
-           f"({len(configs)} configurations x {args.seeds} seeds from {args.first_seed}), "
-           f"{steps[-1]:,} env steps "
-           f"each ({len(steps)} of {args.chunks} chunks), {args.eval_episodes} deterministic "
-           f"evaluation episodes per chunk; {wall:.0f} s wall, compilation included "
-           f"(first chunk {chunk_times[0]:.0f} s, fastest {min(chunk_times):.0f} s).\n\n"
-           + table)
-  command = "python benchmarks/recipe_search.py " + shlex.join(sys.argv[1:])
-  return common.save_results(
-      f"recipe_search_{args.env}_{args.tag}", f"Recipe search: {args.env} ({args.tag})",
-      table, {"static": {k: list(v) if isinstance(v, tuple) else v for k, v in static.items()},
-              "recipe": build.recipe_record(cfg, recipe), "configs": data, "steps": steps,
-              "curves": norm.tolist(),  # [configuration, seed, chunk], configurations as "configs"
-              "walls": walls, "commit": commit, "wall_s": wall}, command)
+  with build.matmul_precision(recipe.matmul_precision):  # as run.py's
+    expert_data = demos.load(args.env, args.demos)
+    meta, expert_data = expert_data.meta, expert_data.replace(meta={})
+    raw_env = envs.make(args.env)
+    spec = envs.task_spec(args.env)
+    train_env = (envs.make(args.env, fixed_horizon=True)
+                 if recipe.fixed_horizon and spec.terminates else raw_env)
+    alg = build.build(cfg, train_env, expert_data, recipe)
+    configs = [(point, k) for point in points for k in ks]
+    hparams = [with_scalars(recipe.hparams, point, k) for point, k in configs
+               for _ in range(args.seeds)]
+    seeds = [s for _ in configs for s in range(args.first_seed, args.first_seed + args.seeds)]
+    sweep = runner.place_sweep(alg, hparams, seeds, expert_data, 1)
+    iters = max(1, math.ceil(args.total_steps / alg.steps_per_step / args.chunks))
+    chunk = runner.chunk_program(alg, iters)
+    eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
+    state, keys = sweep.state, sweep.keys
+    # the policies before any training (a warm start's BC score), on a key no chunk uses
+    start = np.asarray(scores.normalized_score(
+        np.asarray(eval_all(state, jax.random.PRNGKey(19_999))).mean(1)[:len(hparams)], meta))
+    print(f"start: best run {start.max():.2f}, mean {start.mean():.2f}", file=sys.stderr)
+    start = start.reshape(len(configs), args.seeds)
+    steps, walls, curves, chunk_times = [], [], [], []
+    for i in range(args.chunks):
+      if chunk_times and time.time() - started + min(chunk_times) > args.max_seconds:
+        break
+      t0 = time.time()
+      split = jax.vmap(jax.random.split)(keys)
+      state, _ = chunk(sweep.hparams, state, split[:, 1], sweep.expert_data)
+      keys = split[:, 0]
+      returns = np.asarray(eval_all(state, jax.random.PRNGKey(20_000 + i))).mean(1)
+      chunk_times.append(time.time() - t0)
+      steps.append((i + 1) * iters * alg.steps_per_step)
+      walls.append(time.time() - started)
+      curves.append(np.asarray(scores.normalized_score(returns[:len(hparams)], meta)))
+      print(f"chunk {i + 1}: {steps[-1]:,} steps, {walls[-1]:.0f} s, best run "
+            f"{curves[-1].max():.2f}, mean {curves[-1].mean():.2f}", file=sys.stderr)
+    if not curves:
+      raise RuntimeError("no chunk finished inside --max-seconds")
+    norm = np.stack(curves, 1).reshape(len(configs), args.seeds, -1)
+    rows, data = [], []
+    for (point, k), per_seed, at_start in zip(configs, norm, start):
+      result = summarize(np.asarray(steps), np.asarray(walls), per_seed)
+      data.append({"scalars": point, "k": k, "start": float(at_start.mean()), **result})
+    order = sorted(range(len(data)), key=lambda j: -data[j]["final"])
+    for j in order:
+      d = data[j]
+      label = ", ".join(f"{n}={v:g}" for n, v in d["scalars"].items()) or "recipe"
+      rows.append([label, f"{d['k']:g}", f"{d['start']:.3f}", f"{d['final']:.3f}",
+                   " ".join(f"{x:.2f}" for x in d["final_seeds"]), f"{d['best']:.3f}",
+                   f"{d['steps_to_0.9']:,}" if d["steps_to_0.9"] else "never",
+                   f"{d['seconds_to_0.9']:.0f}" if d["seconds_to_0.9"] else "-",
+                   f"{d['oscillation']:.3f}"])
+    table = common.markdown_table(
+        ["scalars", "k", "start", "final (mean)", "final per seed", "best", "steps to 0.9",
+         "s to 0.9", "oscillation (last 20%)"], rows)
+    wall = time.time() - started
+    static_text = ", ".join(f"{k}={v}" for k, v in static.items()) or "none (the recipe)"
+    warm = (f"; policies warm-started by {recipe.init_from_bc:,} BC steps"
+            if recipe.init_from_bc else "")
+    table = (f"Commit {commit}. Task {args.env}; static overrides: {static_text}{warm}; "
+             f"{len(hparams)} runs "
+             f"({len(configs)} configurations x {args.seeds} seeds from {args.first_seed}), "
+             f"{steps[-1]:,} env steps "
+             f"each ({len(steps)} of {args.chunks} chunks), {args.eval_episodes} deterministic "
+             f"evaluation episodes per chunk; {wall:.0f} s wall, compilation included "
+             f"(first chunk {chunk_times[0]:.0f} s, fastest {min(chunk_times):.0f} s).\n\n"
+             + table)
+    command = "python benchmarks/recipe_search.py " + shlex.join(sys.argv[1:])
+    return common.save_results(
+        f"recipe_search_{args.env}_{args.tag}", f"Recipe search: {args.env} ({args.tag})",
+        table,
+        {"static": {k: list(v) if isinstance(v, tuple) else v for k, v in static.items()},
+         "recipe": build.recipe_record(cfg, recipe), "configs": data, "steps": steps,
+         "curves": norm.tolist(),  # [configuration, seed, chunk], configurations as "configs"
+         "walls": walls, "commit": commit, "wall_s": wall}, command)
 
 
 if __name__ == "__main__":

@@ -108,6 +108,9 @@ class ImitationRecipe:
   total_steps: int
   fixed_horizon: bool = False  # train on episodes that run to the time limit (airl: always)
   init_from_bc: int = 0  # BC steps on the demos warm-starting the policy (0: off)
+  # JAX's matmul precision for the whole run ("highest": full float32 on a GPU, whose
+  # default may round to TF32); None leaves JAX's own setting
+  matmul_precision: str | None = None
 
 
 def _from_expert(task: str, total_steps: int, num_envs: int = 256,
@@ -140,19 +143,23 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
 # The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant,
 # HalfCheetah and Walker2d start from BC's policy (BC's own 100,000 steps), and PPO keeps
 # BC's input statistics, whose drift undid the warm start; Walker2d's held over seeds only
-# at a tenth of the expert's step, Ant's on its new demos likewise (docs/recipes.md).
+# at a tenth of the expert's step, Ant's on its new demos likewise. HalfCheetah runs at
+# full float32 precision: under the GPU's default (TF32) one seed's warm start failed
+# (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
     "ant": _from_expert("ant", 10_000_000, init_from_bc=100_000,
                         normalize_observations=False, learning_rate=3e-5),
-    "halfcheetah": _from_expert("halfcheetah", 5_000_000, init_from_bc=100_000,
-                                normalize_observations=False),
+    "halfcheetah": dataclasses.replace(
+        _from_expert("halfcheetah", 5_000_000, init_from_bc=100_000,
+                     normalize_observations=False), matmul_precision="highest"),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
     "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=100_000,
                              normalize_observations=False, learning_rate=3e-5),
 }
 DEFAULT_K = {"cgail": "1"}  # --k when not given; every other algorithm: 0
+MATMUL_PRECISIONS = ("default", "high", "highest")  # JAX's names
 DENSITY_STEPS = 10_000  # BC steps fitting the expert density of the generator controller
 
 

@@ -20,6 +20,9 @@ def test_static_values_parse_to_sizes_switches_and_numbers():
   assert (recipe.ppo.num_envs, recipe.ppo.normalize_observations) == (256, False)
   assert recipe.fixed_horizon and recipe.ppo.policy_min_std == 0.2
   assert search.apply_static(recipes.IMITATION["hopper"], {}) == recipes.IMITATION["hopper"]
+  # the recipe's precision, which main traces under, as run.py does
+  assert search.apply_static(recipes.IMITATION["hopper"], search.parse_static(
+      "matmul_precision=highest")).matmul_precision == "highest"
 
 
 def test_grid_is_every_combination_of_the_traced_scalars():
@@ -37,6 +40,7 @@ def test_grid_is_every_combination_of_the_traced_scalars():
 @pytest.mark.parametrize("parse, text, flag", [
     ("parse_static", "num_env=256", "--static 'num_env=256'"),
     ("parse_static", "num_envs", "--static 'num_envs'"),
+    ("parse_static", "matmul_precision=tf32", "--static 'matmul_precision=tf32'"),
     ("parse_grid", "num_envs=1,2", "--grid 'num_envs=1,2'"),
 ])
 def test_unknown_names_are_refused_naming_the_item(parse, text, flag):

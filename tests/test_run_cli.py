@@ -176,11 +176,32 @@ def test_a_record_from_before_the_warm_start_settings_reads_as_without_them():
   import json
   from cgail_jax import recipes
   warm = recipes.IMITATION["ant"].init_from_bc
-  for env, changed in (("hopper", []), ("ant", [f"init_from_bc: 0 -> {warm}"])):
+  for env, changed in (("hopper", []), ("ant", [f"init_from_bc: 0 -> {warm}"]),
+                       ("halfcheetah", ["init_from_bc: 0 -> 100000",
+                                        "matmul_precision: None -> 'highest'"])):
     cfg = RunConfig(env=env)
     old = json.loads(json.dumps(build.recipe_record(cfg), default=str))
-    del old["hparams"]["ppo"]["policy_delay"], old["init_from_bc"]
+    del old["hparams"]["ppo"]["policy_delay"], old["init_from_bc"], old["matmul_precision"]
     assert build.recipe_changes(cfg, old) == changed
+
+
+def test_matmul_precision_is_the_recipes_for_the_adversarial_learners_unless_told():
+  from cgail_jax import recipes
+  assert recipes.IMITATION["halfcheetah"].matmul_precision == "highest"
+  for env, algo, want in (("halfcheetah", "gail", "highest"), ("halfcheetah", "airl", "highest"),
+                          ("hopper", "cgail", None), ("halfcheetah", "bc", None),
+                          ("halfcheetah", "dagger", None)):
+    cfg = RunConfig(env=env, algo=algo)
+    assert cfg.run_matmul_precision() == want, (env, algo)
+    assert build.config_record(cfg)["matmul_precision"] == want
+  told = RunConfig(env="halfcheetah", matmul_precision="default")
+  assert told.run_matmul_precision() == "default"
+  assert build.recipe_record(told)["matmul_precision"] == "default"
+  assert RunConfig(env="hopper", algo="bc", matmul_precision="high").run_matmul_precision() \
+      == "high"
+  with pytest.raises(ValueError, match=r"--matmul-precision must be one of default, high, "
+                     r"highest, got 'tf32'"):
+    RunConfig(env="hopper", matmul_precision="tf32").validate()
 
 
 def test_default_k_follows_the_algorithm():

@@ -69,6 +69,23 @@ def test_bc_warm_start_starts_near_the_expert(tmp_path):
   assert start["runs"][0]["normalized_score"] > 0.9 and start["eval_episodes"] == 4
 
 
+def test_a_run_traces_under_its_matmul_precision_and_leaves_jax_as_it_was(tmp_path,
+                                                                          monkeypatch):
+  import jax
+  before = jax.config.jax_default_matmul_precision
+  seen = []
+  program = runner.chunk_program
+  monkeypatch.setattr(runner, "chunk_program", lambda *a: (
+      seen.append(jax.config.jax_default_matmul_precision), program(*a))[1])
+  path = runner.run(RunConfig(env="pointmass", algo="bc", total_steps=20, chunks=1,
+                              eval_episodes=2, matmul_precision="highest", out=tmp_path / "bc"))
+  assert seen == ["highest"] and jax.config.jax_default_matmul_precision == before
+  config = json.loads((path / "config.json").read_text())
+  assert config["args"]["matmul_precision"] == "highest"
+  for record in (config, json.loads((path / "eval.json").read_text())):
+    assert record["device"].endswith(", matmul precision highest")
+
+
 def test_run_records_the_commit_it_started_with(tmp_path, monkeypatch):
   # A run of hours outlives commits to its checkout: eval.json, written at the end, must
   # name the code that trained, as config.json does, not the checkout's HEAD by then.

@@ -65,3 +65,16 @@ def test_saving_twice_on_one_day_and_device_keeps_the_first_files(tmp_path, monk
   assert "| a |" in first.read_text() and "| b |" in second.read_text()
   assert '"n": 1' in first.with_suffix(".json").read_text()
   assert '"n": 2' in second.with_suffix(".json").read_text()
+
+
+def test_a_results_file_says_a_matmul_precision_the_user_set(tmp_path, monkeypatch):
+  import json
+  import common
+  import jax
+  monkeypatch.setattr(common, "RESULTS", tmp_path)
+  plain = common.save_results("probe", "Probe", "| a |\n", {}, "python probe.py")
+  assert "precision" not in plain.read_text()
+  with jax.default_matmul_precision("highest"):
+    told = common.save_results("probe", "Probe", "| a |\n", {}, "python probe.py")
+  assert ", matmul precision highest. jax" in told.read_text()
+  assert json.loads(told.with_suffix(".json").read_text())["matmul_precision"] == "highest"

@@ -6,6 +6,7 @@ config.json's ``args`` and ``recipe`` are written (and read back on resume) here
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -59,9 +60,16 @@ def imitation_recipe(cfg: RunConfig) -> recipes.ImitationRecipe:
   hparams = recipe.hparams.replace(ppo=dataclasses.replace(recipe.hparams.ppo, **ppo_flags))
   if cfg.disc_learning_rate is not None:
     hparams = hparams.replace(disc_learning_rate=cfg.disc_learning_rate)
-  warm = {} if cfg.init_from_bc is None else {"init_from_bc": cfg.init_from_bc}
+  flags = {k: getattr(cfg, k) for k in ("init_from_bc", "matmul_precision")
+           if getattr(cfg, k) is not None}
   return dataclasses.replace(recipe, ppo=ppo_cfg, hparams=hparams, adversarial=adv_cfg,
-                             **warm)
+                             **flags)
+
+
+def matmul_precision(precision: str | None):
+  """A context in which JAX traces with this matmul precision (None: JAX's own setting)."""
+  return contextlib.nullcontext() if precision is None else jax.default_matmul_precision(
+      precision)
 
 
 def ppo_setup(cfg: RunConfig) -> tuple[PPOConfig, Any]:
@@ -175,7 +183,8 @@ def config_record(cfg: RunConfig) -> dict:
       disc_learning_rate=float(recipe.hparams.disc_learning_rate),
       disc_updates=recipe.adversarial.disc_updates,
       disc_batch_size=recipe.adversarial.disc_batch_size, init_from_bc=recipe.init_from_bc,
-      policy_delay=int(recipe.hparams.ppo.policy_delay))
+      policy_delay=int(recipe.hparams.ppo.policy_delay),
+      matmul_precision=cfg.run_matmul_precision(recipe))
   return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 
 
@@ -187,6 +196,7 @@ def recipe_record(cfg: RunConfig, recipe: recipes.ImitationRecipe | None = None)
           "hparams": jax.tree.map(float, dataclasses.asdict(recipe.hparams)),
           "adversarial": dataclasses.asdict(recipe.adversarial),
           "total_steps": recipe.total_steps, "init_from_bc": recipe.init_from_bc,
+          "matmul_precision": recipe.matmul_precision,
           "fixed_horizon": cfg.train_fixed_horizon(recipe),
           "normalize_reward": cfg.train_normalize_reward(recipe)}
 
@@ -201,7 +211,8 @@ def from_record(record: dict) -> RunConfig:
 
 # Recipe settings added after runs were recorded, with the value that reproduces what
 # those runs did: a record without one reads as having it.
-ADDED_SETTINGS = {"hparams.ppo.policy_delay": 0.0, "init_from_bc": 0}
+ADDED_SETTINGS = {"hparams.ppo.policy_delay": 0.0, "init_from_bc": 0,
+                  "matmul_precision": None}
 
 
 def recipe_changes(cfg: RunConfig, recorded: dict) -> list[str]:

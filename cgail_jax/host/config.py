@@ -92,6 +92,10 @@ class RunConfig:
   policy_delay: Annotated[int | None, DEFAULT_IN_DOC] = None
   """PPO iterations at the start that train the value network alone, the policy held
   (default: the task's recipe, 0): a warm-started policy waits for a fitted critic."""
+  matmul_precision: Annotated[str | None, DEFAULT_IN_DOC] = None
+  """JAX's matmul precision for the whole run: highest is full float32, which a GPU may
+  round to TF32; high and default are JAX's other levels (if not given: the task's recipe
+  for gail, cgail and airl, highest on HalfCheetah; otherwise JAX's own setting)."""
   devices: Annotated[int | None, DEFAULT_IN_DOC] = None
   """Devices to spread the runs over (default: every device JAX sees). Many runs are split
   across devices; a single run splits its environments, averaging the gradients."""
@@ -145,6 +149,16 @@ class RunConfig:
       return (recipe or recipes.IMITATION[self.env]).adversarial.normalize_reward
     return self.algo == "airl"
 
+  def run_matmul_precision(self, recipe: "recipes.ImitationRecipe | None" = None
+                           ) -> str | None:
+    """JAX's matmul precision for the run: --matmul-precision, else the recipe's (default:
+    the task's) for gail, cgail and airl; None: JAX's own setting."""
+    if self.matmul_precision is not None:
+      return self.matmul_precision
+    if self.algo in ("gail", "cgail", "airl"):
+      return (recipe or recipes.IMITATION[self.env]).matmul_precision
+    return None
+
   def bc_recipe(self) -> recipes.BCRecipe:
     """BC's (and DAgger's) settings: the task's ``recipes.BC`` entry, under the flags."""
     flags = {"learning_rate": self.bc_learning_rate, "batch_size": self.bc_batch_size,
@@ -192,6 +206,10 @@ class RunConfig:
       raise ValueError("--policy-delay must be >= 0")
     if self.density_steps is not None and self.density_steps < 1:
       raise ValueError("--density-steps must be >= 1")
+    if (self.matmul_precision is not None
+        and self.matmul_precision not in recipes.MATMUL_PRECISIONS):
+      raise ValueError(f"--matmul-precision must be one of "
+                       f"{', '.join(recipes.MATMUL_PRECISIONS)}, got {self.matmul_precision!r}")
     if self.fixed_horizon and self.algo == "bc":
       raise ValueError("--fixed-horizon: bc never steps an environment while training")
     if self.normalize_reward and self.algo in ("bc", "dagger"):

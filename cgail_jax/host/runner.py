@@ -27,7 +27,8 @@ from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
 from cgail_jax.host import cli, interrupts, loop, rundir, sharding
 from cgail_jax.host.build import (Algorithm, build, config_record, from_record,
-                                  imitation_recipe, ppo_setup, recipe_changes, recipe_record)
+                                  imitation_recipe, matmul_precision, ppo_setup,
+                                  recipe_changes, recipe_record)
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
 from cgail_jax.ppo import PPOConfig, scan_steps
@@ -217,6 +218,17 @@ def run(cfg: RunConfig) -> Path:
           f"its commit, {run_dir.config.get('commit', 'in config.json')}")
   cfg.validate()
   spec = envs.task_spec(cfg.env)
+  # traced under it, so every program of the run (BC warm start, chunks, evaluations) has it
+  with matmul_precision(cfg.run_matmul_precision()):
+    return _train(cfg, spec, run_dir if resume is not None else None, commit, began)
+
+
+def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, commit: str,
+           began: float) -> Path:
+  """``run``'s training of a validated ``cfg`` on task ``spec``: into ``run_dir`` when
+  resuming, else into a new one; ``began``: the run's start, which --max-seconds counts
+  from."""
+  resume = cfg.resume
   if resume is None and cfg.out is not None:
     rundir.check_creatable(cfg.out, "--out")
   if cfg.algo in ("gail", "cgail", "airl"):
