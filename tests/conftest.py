@@ -30,13 +30,15 @@ os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
 
 
-# Test files by their time on a 2-core CPU (`pytest --durations`, 2026-12-15), slowest
-# first: with two workers and one file per worker at a time, a slow file sent last keeps
-# one core busy after the other has finished. Files not named run after these.
-SLOWEST_FIRST = ("test_envs.py", "test_ppo_learning.py", "test_reproduce.py",
-                 "test_faults.py", "test_sharding.py", "test_generator_control.py", "test_adversarial.py",
-                 "test_runner_pointmass.py", "test_generator_report.py", "test_dynamics.py",
-                 "test_baselines.py")
+# Test files by their time on one core (`taskset -c 0 pytest -n 0 --durations=0`,
+# 2026-12-21), slowest first: with two workers and one file per worker at a time, a slow
+# file sent last keeps one core busy after the other has finished. Files not named run after
+# these.
+SLOWEST_FIRST = ("test_sharding.py", "test_faults.py", "test_reproduce.py", "test_envs.py",
+                 "test_ppo_learning.py", "test_generator_control.py",
+                 "test_runner_pointmass.py", "test_dynamics.py", "test_adversarial.py",
+                 "test_baselines.py", "test_ingredients.py", "test_generator_report.py",
+                 "test_tanh_policy.py", "test_expert_vs_brax.py")
 
 
 def pytest_collection_modifyitems(items):

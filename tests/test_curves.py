@@ -74,18 +74,18 @@ def test_update_warns_and_training_goes_on(tmp_path, monkeypatch, capsys):
   assert "curves.png not drawn: ZeroDivisionError" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("every_s, rows_seen", [(0.0, [1, 2]), (1e9, [2])])
-def test_pointmass_run_redraws_curves_at_most_every_interval_and_at_the_end(
-    tmp_path, monkeypatch, every_s, rows_seen):
-  # test_runner_pointmass's configuration: the session's XLA cache serves its programs
+def test_pointmass_run_redraws_curves_at_most_every_interval_and_at_the_end(tmp_path,
+                                                                           monkeypatch):
+  # test_runner_pointmass's configuration; its straight run checks the zero interval (a
+  # draw after every chunk), this one an interval no chunk reaches (the end's draw alone)
   drawn = []
   plot = curves.plot
   monkeypatch.setattr(curves, "plot", lambda path: drawn.append(
       (plot(path), len(curves.read_columns(path)["env_steps"]))))
-  monkeypatch.setattr(curves, "EVERY_S", every_s)
+  monkeypatch.setattr(curves, "EVERY_S", 1e9)
   path = runner.run(RunConfig(env="pointmass", algo="cgail", k="0,1", num_envs=16,
                               eval_episodes=4, chunks=2, total_steps=2 * 2 * 320,
                               out=tmp_path / "run"))
-  assert drawn == [(path / "curves.png", rows) for rows in rows_seen]  # chunks drawn
+  assert drawn == [(path / "curves.png", 2)]  # chunks drawn
   with Image.open(path / "curves.png") as im:
     assert im.format == "PNG" and im.size[0] > 2 * im.size[1]  # three panels side by side

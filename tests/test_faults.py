@@ -276,9 +276,11 @@ def test_the_time_estimate_is_the_first_chunk_less_its_compilation(tmp_path, mon
   import jax
   import jax.numpy as jnp
 
-  from cgail_jax.host import loop
+  from cgail_jax.host import curves, loop
   clock = types.SimpleNamespace(now=0.0)
   monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=lambda: clock.now))
+  # the fake chunks pass curves.EVERY_S every other chunk: redraws of a picture not under test
+  monkeypatch.setattr(curves, "EVERY_S", float("inf"))
 
   def chunk_fn(state, key):
     if int(state) == 0:  # the first chunk compiles for 71 of its 95 s

@@ -176,6 +176,17 @@ def test_policy_min_std_reaches_every_program(tmp_path):
   assert [p.config.policy_init_std for p in programs] == [0.69] * 4
 
 
+def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(tmp_path):
+  from cgail_jax import recipes
+  assert recipes.IMITATION["halfcheetah"].matmul_precision == "highest"
+  for env, want in (("halfcheetah", "highest"),
+                    (TASK, recipes.IMITATION[TASK].matmul_precision)):
+    programs = reproduce.plan(tiny(tmp_path, env=env))
+    assert [p.name for p in programs] == ["cgail", "airl", "bc", "dagger"]
+    # BC's and DAgger's too, which run.py alone leaves at JAX's own setting
+    assert [p.config.run_matmul_precision() for p in programs] == [want] * 4, env
+
+
 def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
   margin, weights = reproduce.DEADLINE_MARGIN_S, reproduce.PROGRAM_WEIGHTS
   limit = lambda name="cgail", pending=("cgail",), **kw: lambda elapsed: (

@@ -3,13 +3,15 @@ start (--init-from-bc) starts GAIL at the expert's level, and the commit recorde
 one the run started with."""
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
 import orbax.checkpoint as ocp
 import pytest
+from PIL import Image
 
-from cgail_jax.host import cli, build, runner, rundir
+from cgail_jax.host import cli, build, curves, runner, rundir
 from cgail_jax.host.config import RunConfig
 
 SMALL = dict(env="pointmass", algo="cgail", k="0,1", num_envs=16, eval_episodes=4)
@@ -20,11 +22,28 @@ def final_leaves(path: Path) -> dict:
   return ocp.StandardCheckpointer().restore((ckpt / "state" / "leaves").absolute())
 
 
-def test_interrupted_and_resumed_run_equals_uninterrupted(tmp_path):
+@pytest.fixture(scope="module")
+def two_chunks(tmp_path_factory):
+  """SMALL over 2 chunks, straight (curves.png's draws recorded, redrawn after every
+  chunk) and stopped after its first chunk (``broken``), with a copy of the stopped run
+  left unresumed for the test that edits its recipe before resuming it."""
+  tmp = tmp_path_factory.mktemp("two_chunks")
   cfg = dict(SMALL, chunks=2, total_steps=2 * 2 * 320)
-  straight = runner.run(RunConfig(**cfg, out=tmp_path / "straight"))
+  drawn = []
+  plot = curves.plot
+  with pytest.MonkeyPatch.context() as m:
+    m.setattr(curves, "plot", lambda path: drawn.append(
+        (plot(path), len(curves.read_columns(path)["env_steps"]))))
+    m.setattr(curves, "EVERY_S", 0.0)
+    straight = runner.run(RunConfig(**cfg, out=tmp / "straight"))
   # max_seconds=0 stops after the first chunk, as an interruption would
-  broken = runner.run(RunConfig(**cfg, out=tmp_path / "broken", max_seconds=0.0))
+  broken = runner.run(RunConfig(**cfg, out=tmp / "broken", max_seconds=0.0))
+  shutil.copytree(broken, tmp / "unresumed")
+  return straight, drawn, broken, tmp / "unresumed"
+
+
+def test_interrupted_and_resumed_run_equals_uninterrupted(two_chunks):
+  straight, _, broken, _ = two_chunks
   assert json.loads((broken / "eval.json").read_text())["chunks_done"] == 1
   assert not (broken / "start.json").exists()  # no warm start: nothing to score before
   resumed = runner.run(RunConfig(resume=broken))
@@ -38,7 +57,15 @@ def test_interrupted_and_resumed_run_equals_uninterrupted(tmp_path):
   assert [r["return_mean"] for r in ra] == [r["return_mean"] for r in rb]
 
 
-def test_a_resume_under_changed_recipes_is_refused_naming_what_changed(tmp_path):
+def test_curves_are_redrawn_after_every_chunk_when_the_interval_is_zero(two_chunks):
+  # test_curves' other interval (one draw, at the end) runs this configuration too
+  straight, drawn, _, _ = two_chunks
+  assert drawn == [(straight / "curves.png", rows) for rows in (1, 2)]
+  with Image.open(straight / "curves.png") as im:
+    assert im.format == "PNG" and im.size[0] > 2 * im.size[1]  # three panels side by side
+
+
+def test_a_resume_under_changed_recipes_is_refused_naming_what_changed(two_chunks):
   cfg = RunConfig(**SMALL)
   recorded = json.loads(json.dumps(build.recipe_record(cfg)))  # as config.json holds it
   assert build.recipe_changes(cfg, recorded) == []
@@ -48,8 +75,7 @@ def test_a_resume_under_changed_recipes_is_refused_naming_what_changed(tmp_path)
   assert build.recipe_changes(cfg, recorded) == [
       f"hparams.ppo.learning_rate: 0.5 -> {lr!r}", f"ppo.num_epochs: {epochs + 1} -> {epochs}"]
   # the run directory's recipe edited, as a later commit's recipes would differ
-  out = runner.run(RunConfig(**SMALL, chunks=2, total_steps=640, out=tmp_path / "run",
-                             max_seconds=0.0))
+  out = two_chunks[3]
   config = json.loads((out / "config.json").read_text())
   config["recipe"]["ppo"]["num_epochs"] += 1
   (out / "config.json").write_text(json.dumps(config))

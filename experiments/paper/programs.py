@@ -26,7 +26,10 @@ lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
 * BC is ``recipes.BC``'s gradient steps, batch and lr (imitation: 20 epochs of batch 64 at
   a tuned lr); DAgger is ``recipes.DAGGER``'s rounds of min(num_envs, 256) envs x 200
   steps, beta halving per round (imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
-  episodes (imitation: 50).
+  episodes (imitation: 50);
+* every program of a task runs at the matmul precision of the task's imitation recipe
+  (``matmul_precision``: HalfCheetah's is full float32), BC's and DAgger's too, so that the
+  rows share it.
 
 The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
 GAIL, C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger
@@ -41,7 +44,7 @@ import shlex
 from pathlib import Path
 from typing import NamedTuple
 
-from cgail_jax import envs
+from cgail_jax import envs, recipes
 from cgail_jax.data import experts
 from cgail_jax.host.config import RunConfig
 
@@ -128,10 +131,13 @@ def plan(args: Args) -> list[Program]:
   if unknown or not args.methods or len(set(args.methods)) != len(args.methods):
     raise ValueError(f"--methods {' '.join(args.methods) or '(none)'}: expected distinct "
                      f"names among {', '.join(METHODS)}")
+  # every row of a task at its imitation recipe's matmul precision (HalfCheetah: highest)
+  recipe = recipes.IMITATION.get(args.env)
   common = dict(env=args.env, seeds=args.seeds, seed=0, num_envs=args.num_envs,
                 chunks=args.chunks, eval_episodes=args.eval_episodes,
                 max_seconds=args.max_seconds, force=args.force,
-                policy_min_std=args.policy_min_std, policy_init_std=args.policy_init_std)
+                policy_min_std=args.policy_min_std, policy_init_std=args.policy_init_std,
+                matmul_precision=recipe.matmul_precision if recipe else None)
   root, chosen, programs = runs_dir(args), set(args.methods), []
 
   def add(name, algo, k, total, methods):
