@@ -9,11 +9,15 @@
 #   discriminator's, a gradient penalty (0 or 10), and the penalty on 128 demos rolled out
 #   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
 #   the discriminator's crossed with a policy delay (0 or 20 iterations).
+# PLAN m: what issue 42's grid costs beside C-GAIL/GAIL, and where TF32 breaks HalfCheetah's
+#   warm start: benchmarks/warm_start_precision.py on HalfCheetah, then reproduce.py's AIRL,
+#   BC and DAgger programs (5 seeds, the recipes' budgets) on each task of TASKS (default:
+#   hopper), one after another, each alone on the card.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[ta]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|a]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tam]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|a|m]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -44,6 +48,17 @@ default() {  # task [run.py's other flags]
 gp="grad_penalty=0,10" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
 if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
+elif [ "$plan" = m ]; then
+  timeout $((seconds + 30)) python benchmarks/warm_start_precision.py --env halfcheetah \
+    --seeds 5 > "$out/warm_start_precision.log" 2>&1
+  log "warm_start_precision halfcheetah" $?
+  cp benchmarks/results/warm_start_precision_* "$out/" 2>/dev/null
+  for task in ${TASKS:-hopper}; do
+    timeout $((seconds + 30)) python experiments/reproduce.py --env "$task" --methods airl bc \
+      dagger --max-seconds "$seconds" --results "$out/results" --runs-dir "$out/runs_$task" \
+      > "$out/reproduce_$task.log" 2>&1
+    log "reproduce.py $task airl bc dagger" $?
+  done
 else
   search ant lr recipe "" "$ant_lr" &
   search ant dlr_delay recipe "" "disc_learning_rate=3e-4,1e-4;policy_delay=0,20" &
