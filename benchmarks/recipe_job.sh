@@ -10,7 +10,8 @@
 #   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
 #   the discriminator's crossed with a policy delay (0 or 20 iterations).
 # PLAN m: what issue 42's grid costs beside C-GAIL/GAIL, and where TF32 breaks HalfCheetah's
-#   warm start: benchmarks/warm_start_precision.py on HalfCheetah, then reproduce.py's AIRL,
+#   warm start: benchmarks/warm_start_precision.py on HalfCheetah, what a chunk's evaluation
+#   costs against its training (benchmarks/chunk_vs_eval.py, Walker2d), then reproduce.py's AIRL,
 #   BC and DAgger programs (5 seeds, the recipes' budgets) on each task of TASKS (default:
 #   hopper), one after another, each alone on the card.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
@@ -52,7 +53,11 @@ elif [ "$plan" = m ]; then
   timeout $((seconds + 30)) python benchmarks/warm_start_precision.py --env halfcheetah \
     --seeds 5 > "$out/warm_start_precision.log" 2>&1
   log "warm_start_precision halfcheetah" $?
-  cp benchmarks/results/warm_start_precision_* "$out/" 2>/dev/null
+  timeout $((seconds + 30)) python benchmarks/chunk_vs_eval.py --env walker2d \
+    > "$out/chunk_vs_eval.log" 2>&1
+  log "chunk_vs_eval walker2d" $?
+  cp benchmarks/results/warm_start_precision_* benchmarks/results/chunk_vs_eval_* "$out/" \
+    2>/dev/null
   for task in ${TASKS:-hopper}; do
     timeout $((seconds + 30)) python experiments/reproduce.py --env "$task" --methods airl bc \
       dagger --max-seconds "$seconds" --results "$out/results" --runs-dir "$out/runs_$task" \
