@@ -55,9 +55,7 @@ def tf32_matmuls(on: bool):
   plain = jax.lax.dot_general
 
   def rounded(a, b, *args, **kwargs):
-    r = lambda x: (jax.lax.reduce_precision(x, exponent_bits=8, mantissa_bits=10)
-                   if jnp.issubdtype(x.dtype, jnp.floating) else x)
-    return plain(r(a), r(b), *args, **kwargs)
+    return plain(common.tf32_round(a), common.tf32_round(b), *args, **kwargs)
 
   jax.lax.dot_general = rounded
   try:

@@ -7,9 +7,13 @@ evaluation on ``runner.START_KEY``). On a GPU, JAX's default precision may round
 matmuls to TF32: HalfCheetah's seed 0 came out of its warm start at -0.084 so, and at 0.969
 or more at full float32 (results/recipe_defaults_alone/README.md). A policy made at the
 default and scored well at highest says the rounding breaks the rollouts; scored badly, the
-clone. Writes ``benchmarks/results/warm_start_precision_<task>-<date>-<device>.{md,json}``.
+clone. On a CPU, whose float32 matmuls are full precision at every setting,
+``tf32-emulated`` rounds every matmul's inputs to TF32 (``common.tf32_inputs``) instead.
+Writes ``benchmarks/results/warm_start_precision_<task>-<date>-<device>.{md,json}``.
 
-  python benchmarks/warm_start_precision.py --env halfcheetah --seeds 5
+  python benchmarks/warm_start_precision.py --env halfcheetah --seeds 5            # GPU
+  python benchmarks/warm_start_precision.py --env halfcheetah --seeds 1 \
+      --precisions default,tf32-emulated --eval-episodes 16                         # CPU
 """
 
 from __future__ import annotations
@@ -37,21 +41,29 @@ class Args:
   seeds: int = 5
   """Seeds 0 .. seeds-1, as run.py's --seed 0 --seeds N."""
   precisions: str = "default,highest"
-  """JAX matmul precisions, comma separated (default, high, highest): each makes the
-  policies once and scores every set of them."""
+  """JAX matmul precisions, comma separated (default, high, highest, or tf32-emulated):
+  each makes the policies once and scores every set of them."""
   eval_episodes: int = 64
   """Deterministic episodes per policy, as run.py's --eval-episodes."""
   init_from_bc: int | None = None
   """BC steps of the warm start (default: the task's recipe)."""
 
 
+EMULATED = "tf32-emulated"
+
+
 def parse_precisions(text: str) -> list[str]:
   names = [p.strip() for p in text.split(",") if p.strip()]
-  bad = [p for p in names if p not in recipes.MATMUL_PRECISIONS]
-  if not names or bad or len(set(names)) != len(names):
+  known = (*recipes.MATMUL_PRECISIONS, EMULATED)
+  if not names or any(p not in known for p in names) or len(set(names)) != len(names):
     raise ValueError(f"--precisions {text!r}: expected distinct names among "
-                     f"{', '.join(recipes.MATMUL_PRECISIONS)}")
+                     f"{', '.join(known)}")
   return names
+
+
+def precision(name: str):
+  """The context that traces under precision ``name``."""
+  return common.tf32_inputs() if name == EMULATED else build.matmul_precision(name)
 
 
 def main(args: Args) -> Path:
@@ -74,11 +86,11 @@ def main(args: Args) -> Path:
   seeds = list(range(args.seeds))
   cells = {}  # (made under, scored under) -> normalised score per seed
   for made in precisions:
-    with build.matmul_precision(made):  # each jit below is a new function: traced under it
+    with precision(made):  # each jit below is a new function: traced under it
       state = runner.place_sweep(alg, [alg.hparams(0.0)] * len(seeds), seeds, expert_data,
                                  1).state
     for scored in precisions:
-      with build.matmul_precision(scored):
+      with precision(scored):
         returns = runner.eval_program(alg, raw_env, args.eval_episodes)(
             state, jax.random.PRNGKey(runner.START_KEY))
       means = np.asarray(returns)[:len(seeds)].mean(axis=1)

@@ -13,12 +13,13 @@ from cgail_jax.host import cli
 def test_every_pair_of_precisions_scores_runs_warm_start(tmp_path, monkeypatch):
   import common
   monkeypatch.setattr(common, "RESULTS", tmp_path)
-  md = probe.main(probe.Args(env="pointmass", seeds=2, precisions="default,highest",
+  # on the CPU highest is default; the emulated TF32 rounding is the other precision here
+  md = probe.main(probe.Args(env="pointmass", seeds=2, precisions="default,tf32-emulated",
                              eval_episodes=2, init_from_bc=300))
   data = json.loads(md.with_suffix(".json").read_text())
   pairs = [(c["made"], c["scored"]) for c in data["scores"]]
-  assert pairs == [("default", "default"), ("default", "highest"),
-                   ("highest", "default"), ("highest", "highest")]
+  assert pairs == [("default", "default"), ("default", "tf32-emulated"),
+                   ("tf32-emulated", "default"), ("tf32-emulated", "tf32-emulated")]
   text = md.read_text()
   for c in data["scores"]:
     assert len(c["normalized_score"]) == 2
@@ -26,8 +27,9 @@ def test_every_pair_of_precisions_scores_runs_warm_start(tmp_path, monkeypatch):
     assert min(c["normalized_score"]) > 0.8, c
     assert f"{np.mean(c['normalized_score']):.3f} (" in text
   header = next(line for line in text.splitlines() if line.startswith("| seed |"))
-  assert header == ("| seed | made default, scored default | made default, scored highest | "
-                    "made highest, scored default | made highest, scored highest |")
+  assert header == ("| seed | made default, scored default | made default, scored "
+                    "tf32-emulated | made tf32-emulated, scored default | made tf32-emulated, "
+                    "scored tf32-emulated |")
 
 
 def test_bad_precisions_or_a_task_without_a_warm_start_is_one_line(capsys):
