@@ -9,8 +9,8 @@
 #   discriminator's, a gradient penalty (0 or 10), and the penalty on 128 demos rolled out
 #   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
 #   the discriminator's crossed with a policy delay (0 or 20 iterations).
-# PLAN m: what issue 42's grid costs beside C-GAIL/GAIL, and where TF32 breaks HalfCheetah's
-#   warm start: benchmarks/warm_start_precision.py on HalfCheetah, what a chunk's evaluation
+# PLAN m: what issue 42's grid costs beside C-GAIL/GAIL, and how often TF32 breaks HalfCheetah's
+#   warm start: benchmarks/warm_start_precision.py on 32 HalfCheetah seeds, what a chunk's evaluation
 #   costs against its training (benchmarks/chunk_vs_eval.py, Walker2d), then reproduce.py's AIRL,
 #   BC and DAgger programs (5 seeds, the recipes' budgets) on each task of TASKS (default:
 #   hopper), one after another, each alone on the card.
@@ -51,7 +51,7 @@ if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
 elif [ "$plan" = m ]; then
   timeout $((seconds + 30)) python benchmarks/warm_start_precision.py --env halfcheetah \
-    --seeds 5 > "$out/warm_start_precision.log" 2>&1
+    --seeds 32 > "$out/warm_start_precision.log" 2>&1
   log "warm_start_precision halfcheetah" $?
   timeout $((seconds + 30)) python benchmarks/chunk_vs_eval.py --env walker2d \
     > "$out/chunk_vs_eval.log" 2>&1
