@@ -161,6 +161,25 @@ def test_report_builds_table_and_figure(tree, tmp_path):
   assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_figure1_plots_each_curve_against_env_steps_and_beside_it_wall_seconds(tree):
+  from paper import figure, results_tree, stats
+  _, task_dir = tree
+  tr = results_tree.load_task(task_dir)
+  fig = figure.figure1({TASK: tr})
+  env_ax, wall_ax = [ax for ax in fig.axes if ax.axison]
+  assert (env_ax.get_xlabel(), wall_ax.get_xlabel()) == ("environment steps",
+                                                          "wall-clock seconds")
+  plotted = [m for m in tr.methods.values() if m.method in figure.FIGURE_METHODS]
+  assert len(plotted) == 4  # C-GAIL's three k and GAIL
+  for m, env_line, wall_line in zip(plotted, env_ax.get_lines(), wall_ax.get_lines()):
+    c = stats.mean_curve(m.curves, tr.reference)
+    assert env_line.get_label() == wall_line.get_label() == m.label + results_tree.mark(m)
+    np.testing.assert_array_equal(env_line.get_xdata(), c.env_steps)
+    np.testing.assert_array_equal(wall_line.get_xdata(), c.wall_s)
+    np.testing.assert_array_equal(wall_line.get_ydata(), c.mean)
+  assert c.wall_s[-1] > c.wall_s[0] > 0  # the program's clock, not its steps
+
+
 def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   ks = lambda methods: [p.config.k for p in reproduce.plan(tiny(tmp_path, methods=methods))]
   assert ks(reproduce.METHODS) == ["0,0.1,1,10", "0", "0", "0"]
