@@ -307,3 +307,69 @@ def test_mean_curve_uses_steps_all_seeds_share():
   np.testing.assert_allclose(c.low, [0.0, 0.4])
   np.testing.assert_allclose(c.high, [0.2, 0.6])
   np.testing.assert_allclose(c.wall_s, [1.0, 2.0])
+
+
+def claims_tables(text):
+  """The claims section's three tables, each as label -> cells."""
+  block = text.split("# The paper's claims", 1)[1]
+  tables, rows = [], None
+  for line in block.splitlines():
+    if line.startswith("| Comparison"):
+      rows = {}
+      tables.append(rows)
+    elif line.startswith("|") and rows is not None and not line.startswith("| ---"):
+      cells = [c.strip() for c in line.strip("|").split("|")]
+      rows[cells[0]] = cells[1:]
+  return tables
+
+
+def test_the_papers_claims_are_answered_with_differences_and_intervals(tmp_path):
+  root = make_tree(tmp_path / "results")
+  results = report.load_results(root)
+  text = report.render_report(results, threshold=0.75)
+  final, reach, osc = claims_tables(text)
+  hopper = results["hopper"]
+  norm = lambda name: report.normalize(hopper.reference, hopper.methods[name].returns)
+  # 1: C-GAIL k=2 (0.88) against GAIL (0.7) on Hopper, the CI from the seeds of each
+  lo, hi = report.difference_ci(norm("cgail_k2"), norm("gail"))
+  assert final["C-GAIL k=2 − GAIL"][1] == f"+0.18 [{lo:+.2f}, {hi:+.2f}]"
+  lo, hi = report.difference_ci(norm("cgail_k10"), norm("bc"))
+  assert final["C-GAIL k=10 − BC"] == ["—", f"+0.60 [{lo:+.2f}, {hi:+.2f}]"]  # Hopper only
+  assert 0.5 > lo > 0.4 and 0.7 < hi < 0.8  # BC's seeds 0.1-0.5 resampled, k=10's all 0.9
+  # 2: with the threshold at 0.75 every seed of k=2 stays above it from 2000 steps, every
+  # seed of GAIL from 3000 (each seed's curve is the design curve plus its offset)
+  np.testing.assert_array_equal(report.seed_reaching(
+      hopper.methods["cgail_k2"].curves, hopper.reference, 0.75), [2000.0] * 5)
+  np.testing.assert_array_equal(report.seed_reaching(
+      hopper.methods["gail"].curves, hopper.reference, 0.75), [3000.0] * 5)
+  assert reach["C-GAIL k=2 − GAIL"] == ["-1,000 [-1,000, -1,000] (5/5 vs 5/5)"] * 2
+  assert reach["C-GAIL k=0.1 − GAIL"] == ["—", "—"]  # no curves
+  # 3: the std from the first evaluation above 0.75 on: k=2's last four points, GAIL's three
+  k2, gail = np.std(K2_CURVE[2:]), np.std(GAIL_CURVE[3:])
+  assert osc["C-GAIL k=2 − GAIL"] == [f"{k2 - gail:+.3f} [{k2 - gail:+.3f}, "
+                                      f"{k2 - gail:+.3f}] (5/5 vs 5/5)"] * 2
+  # the tallies: claim 2 holds in all four comparisons that have curves (k=2, k=10 x 2 tasks)
+  assert "4 of 4 comparisons hold it" in text.split("2. C-GAIL reaches", 1)[1]
+
+
+def test_seed_reaching_and_oscillation_after_reaching_by_hand():
+  ref = report.Reference(0.0, 1.0, 1.0, 1.0)
+  curves = report.Curves(seed=np.array([0, 0, 0, 1, 1, 1]),
+                         env_steps=np.array([20, 0, 10, 0, 10, 20]),
+                         wall_s=np.zeros(6), returns=np.array([0.95, 0.1, 0.92, 0.1, 0.95, 0.5]))
+  # seed 0 (rows out of order): above 0.9 from 10 on; seed 1 passes at 10 but falls back
+  np.testing.assert_array_equal(report.seed_reaching(curves, ref), [10.0, np.nan])
+  np.testing.assert_allclose(report.seed_oscillations_after_reaching(curves, ref),
+                             [np.std([0.92, 0.95]), np.std([0.95, 0.5])], atol=1e-12)
+  never = curves._replace(returns=np.full(6, 0.5))
+  assert np.isnan(report.seed_oscillations_after_reaching(never, ref)).all()
+
+
+def test_difference_ci_of_constant_seeds_is_the_difference_itself():
+  assert report.difference_ci(np.full(5, 0.9), np.full(3, 0.4)) == pytest.approx((0.5, 0.5))
+  rng = np.random.default_rng(2)
+  a, b = rng.normal(1.0, 1.0, 400), rng.normal(0.0, 1.0, 400)
+  lo, hi = report.difference_ci(a, b)
+  half = 1.96 * np.sqrt(a.var() / 400 + b.var() / 400)  # the normal approximation
+  assert (lo, hi) == pytest.approx((a.mean() - b.mean() - half, a.mean() - b.mean() + half),
+                                   abs=0.06 * half)

@@ -1,6 +1,6 @@
 """Table 1 and Figure 1 of the paper from a results tree: ``render_report`` writes
-table1.md (returns, normalised scores with IQM and CI, learning speed, oscillation, the runs'
-provenance), ``plot_figure1`` figure1.png.
+table1.md (returns, normalised scores with IQM and CI, learning speed, oscillation, the
+paper's claims answered with CIs, the runs' provenance), ``plot_figure1`` figure1.png.
 
 The tree and its loaders are ``paper.results_tree``, the statistics ``paper.stats``, the
 figure ``paper.figure``; their public names are importable from here too.
@@ -17,8 +17,10 @@ from paper.results_tree import (CURVE_COLUMNS, CUT_MARK, FIGURE_NAME, METHODS, T
                                 load_results, load_task, method_order, normalize, task_order)
 from paper.results_tree import mark as _mark
 from paper.stats import (BOOTSTRAP_REPS, BOOTSTRAP_SEED, CI_SIZE, LAST_FRACTION, THRESHOLD,
-                         Crossing, MeanCurve, bootstrap_ci, first_sustained_crossing, iqm,
-                         last_part, mean_curve, oscillation, point_iqm, seed_oscillations)
+                         Crossing, MeanCurve, bootstrap_ci, difference_ci,
+                         first_sustained_crossing, iqm, last_part, mean_curve, oscillation,
+                         point_iqm, seed_oscillations, seed_oscillations_after_reaching,
+                         seed_reaching)
 
 
 def _fmt(x: float, decimals: int) -> str:
@@ -141,6 +143,102 @@ def oscillation_markdown(results: dict[str, TaskResults]) -> str:
   return _md_table(header, rows)
 
 
+CLAIMS = (
+    "C-GAIL ends at the expert, ahead of GAIL, BC, AIRL and DAgger (Table 1).",
+    "C-GAIL reaches the expert sooner than GAIL (Figure 1).",
+    "C-GAIL oscillates less around the expert than GAIL (Figure 1).")
+BASELINES = ("gail", "bc", "airl", "dagger")
+
+
+def _difference(a: np.ndarray, b: np.ndarray, spec: str) -> tuple[str, int]:
+  """"diff [lo, hi]" of mean(a) - mean(b) in format ``spec`` (NaNs dropped), and its sign:
+  1 where the whole CI is above 0, -1 below, 0 where it holds 0 or a side has no values."""
+  a, b = a[np.isfinite(a)], b[np.isfinite(b)]
+  if not len(a) or not len(b):
+    return "—", 0
+  lo, hi = difference_ci(a, b)
+  text = f"{a.mean() - b.mean():{spec}} [{lo:{spec}}, {hi:{spec}}]"
+  return text, (1 if lo > 0 else -1 if hi < 0 else 0)
+
+
+def _tally(signs: list[int], holds: int) -> str:
+  """How many cells' CIs hold the claim (sign ``holds``), go against it, or say neither."""
+  n = len(signs)
+  return (f"{signs.count(holds)} of {n} comparisons hold it (the 95% CI excludes 0 on the "
+          f"claim's side), {signs.count(-holds)} go against it, {signs.count(0)} show "
+          "neither.")
+
+
+def claims_markdown(results: dict[str, TaskResults], threshold: float = THRESHOLD) -> str:
+  """The paper's three claims, each answered per task and per C-GAIL k against the other
+  methods: differences of seed means with 95% bootstrap CIs (each side's seeds resampled)."""
+  header = ["Comparison", *(TASK_NAMES.get(t, t) for t in results)]
+  cgail = sorted({(m.k, m.name, m.label) for tr in results.values()
+                  for m in tr.methods.values() if m.method == "cgail"})
+  final_rows, reach_rows, osc_rows, signs = [], [], [], ([], [], [])
+  for _, name, label in cgail:
+    for other in BASELINES:
+      others = {tr.methods[o].name: tr.methods[o].label for tr in results.values()
+                for o in tr.methods if tr.methods[o].method == other}
+      for other_name, other_label in others.items():
+        cells = []
+        for tr in results.values():
+          m, o = tr.methods.get(name), tr.methods.get(other_name)
+          if m is None or o is None:
+            cells.append("—")
+            continue
+          text, sign = _difference(normalize(tr.reference, m.returns),
+                                   normalize(tr.reference, o.returns), "+.2f")
+          cells.append(text + (CUT_MARK if m.cut or o.cut else ""))
+          if text != "—":
+            signs[0].append(sign)
+        final_rows.append([f"{label} − {other_label}", *cells])
+    reach, osc = [], []
+    for tr in results.values():
+      m, g = tr.methods.get(name), tr.methods.get("gail")
+      if m is None or g is None or m.curves is None or g.curves is None:
+        reach.append("—")
+        osc.append("—")
+        continue
+      # a seed that never stays above the threshold counts at its last evaluation
+      budget = lambda x, c: np.where(np.isnan(x), float(c.env_steps.max()), x)
+      rm, rg = seed_reaching(m.curves, tr.reference, threshold), seed_reaching(
+          g.curves, tr.reference, threshold)
+      counts = (f"({int(np.isfinite(rm).sum())}/{len(rm)} vs "
+                f"{int(np.isfinite(rg).sum())}/{len(rg)})")
+      if not np.isfinite(rm).any() and not np.isfinite(rg).any():
+        reach.append(f"neither {counts}")
+      else:
+        text, sign = _difference(budget(rm, m.curves), budget(rg, g.curves), "+,.0f")
+        reach.append(f"{text} {counts}")
+        signs[1].append(sign)
+      om = seed_oscillations_after_reaching(m.curves, tr.reference, threshold)
+      og = seed_oscillations_after_reaching(g.curves, tr.reference, threshold)
+      text, sign = _difference(om, og, "+.3f")
+      osc.append(f"{text} ({int(np.isfinite(om).sum())}/{len(om)} vs "
+                 f"{int(np.isfinite(og).sum())}/{len(og)})")
+      if text != "—":
+        signs[2].append(sign)
+    reach_rows.append([f"{label} − GAIL", *reach])
+    osc_rows.append([f"{label} − GAIL", *osc])
+  if not cgail:
+    return "No C-GAIL runs: the claims cannot be answered."
+  return "\n".join([
+      f"1. {CLAIMS[0]} Final normalised score, C-GAIL minus the other method "
+      "(positive: C-GAIL ahead).", "", _md_table(header, final_rows), "",
+      _tally(signs[0], 1), "",
+      f"2. {CLAIMS[1]} Env steps from which each seed's own curve stays above "
+      f"{threshold:g}, C-GAIL minus GAIL (negative: sooner); a seed that never does counts at "
+      "its last evaluation, which flatters it; in brackets after the CI, the seeds that "
+      "did, C-GAIL's vs GAIL's (neither: no seed of either did, so no comparison).", "",
+      _md_table(header, reach_rows), "",
+      _tally(signs[1], -1), "",
+      f"3. {CLAIMS[2]} Each seed's std of its normalised curve from its first evaluation "
+      f"above {threshold:g} to its last, C-GAIL minus GAIL (negative: less oscillation); "
+      "seeds that never pass it are left out (after the CI: the seeds counted).", "",
+      _md_table(header, osc_rows), "", _tally(signs[2], -1)])
+
+
 def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD) -> str:
   """The whole table1.md."""
   seed_counts = sorted({len(m.seeds) for tr in results.values() for m in tr.methods.values()})
@@ -172,7 +270,11 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       "Per seed, the population std of its normalised curve over the evaluations at env steps "
       f">= {1 - LAST_FRACTION:g} x its last one; mean ± std over seeds. With few evaluations "
       "per run it rests on few points (at 10 chunks, the last 2 or 3; a run cut after one "
-      "chunk (†) has one, so 0).",
+      "chunk (†) has one, so 0).", "",
+      "# The paper's claims", "",
+      claims_markdown(results, threshold), "",
+      f"CIs: 95% percentile bootstrap of the difference of seed means, each side's seeds "
+      f"resampled, {BOOTSTRAP_REPS} draws, seed {BOOTSTRAP_SEED}. †: as above.",
   ]
   runs = []
   for t, tr in results.items():
@@ -201,10 +303,12 @@ __all__ = [  # with the names re-exported from results_tree, stats and figure
     "BOOTSTRAP_REPS", "BOOTSTRAP_SEED", "CI_SIZE", "CURVE_COLUMNS", "CUT_MARK", "Crossing",
     "Curves", "FIGURE_METHODS", "FIGURE_NAME", "LAST_FRACTION", "METHODS", "MeanCurve",
     "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD",
-    "TaskResults", "bootstrap_ci", "cut_lines", "first_sustained_crossing", "iqm",
+    "TaskResults", "bootstrap_ci", "claims_markdown", "cut_lines", "difference_ci",
+    "first_sustained_crossing", "iqm",
     "last_part", "learning_speed", "learning_speed_markdown", "load_curves", "load_method",
     "load_reference", "load_results", "load_task", "mean_curve", "method_order",
     "normalize", "normalized_markdown", "oscillation", "oscillation_markdown",
-    "plot_figure1", "point_iqm", "render_report", "seed_oscillations", "table1_markdown",
+    "plot_figure1", "point_iqm", "render_report", "seed_oscillations",
+    "seed_oscillations_after_reaching", "seed_reaching", "table1_markdown",
     "task_order",
 ]

@@ -125,3 +125,44 @@ def first_sustained_crossing(env_steps: np.ndarray, wall_s: np.ndarray, values: 
   i = below[-1] + 1 if below.size else 0
   return Crossing(int(env_steps[i]), float(wall_s[i]))
 
+
+
+def seed_curves(curves: Curves, ref: Reference):
+  """Each seed's (env_steps, wall_s, normalised score), all [T] in env-step order."""
+  for s in np.unique(curves.seed):
+    rows = np.flatnonzero(curves.seed == s)
+    rows = rows[np.argsort(curves.env_steps[rows])]
+    yield curves.env_steps[rows], curves.wall_s[rows], normalize(ref, curves.returns[rows])
+
+
+def seed_reaching(curves: Curves, ref: Reference, threshold: float = THRESHOLD) -> np.ndarray:
+  """Per seed, the env steps from which its own normalised curve stays above ``threshold``
+  (``first_sustained_crossing``), NaN where it does not; float64 [S] in seed order."""
+  out = []
+  for steps, wall, norm in seed_curves(curves, ref):
+    c = first_sustained_crossing(steps, wall, norm, threshold)
+    out.append(np.nan if c.env_steps is None else float(c.env_steps))
+  return np.asarray(out)
+
+
+def seed_oscillations_after_reaching(curves: Curves, ref: Reference,
+                                     threshold: float = THRESHOLD) -> np.ndarray:
+  """Per seed, the population std of its normalised curve over the evaluations from the
+  first one above ``threshold`` to its last (the oscillation around the expert once it has
+  been reached), NaN where no evaluation passes it; float64 [S] in seed order."""
+  out = []
+  for _, _, norm in seed_curves(curves, ref):
+    above = np.flatnonzero(norm > threshold)
+    out.append(float(norm[above[0]:].std()) if above.size else np.nan)
+  return np.asarray(out)
+
+
+def difference_ci(a: np.ndarray, b: np.ndarray, reps: int = BOOTSTRAP_REPS,
+                  size: float = CI_SIZE, seed: int = BOOTSTRAP_SEED) -> tuple[float, float]:
+  """Percentile CI of mean(a) - mean(b), each resampled with replacement within itself."""
+  rng = np.random.default_rng(seed)
+  a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+  draws = (a[rng.integers(0, len(a), (reps, len(a)))].mean(1)
+           - b[rng.integers(0, len(b), (reps, len(b)))].mean(1))
+  lo, hi = np.percentile(draws, [50 * (1 - size), 50 * (1 + size)])
+  return float(lo), float(hi)
