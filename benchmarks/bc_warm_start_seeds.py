@@ -4,8 +4,8 @@ Each seed's policy is cloned with the keys and steps ``run.py``'s init uses (the
 ``init_from_bc`` steps of ``recipes.BC``'s batch and learning rate), all seeds as one
 vmapped program; then its std and the squared error of its mean on demo states are read,
 and how often the loss spiked after the first 10,000 steps. ``--tf32`` rounds the inputs of every
-``jax.lax.dot_general`` the clone traces (flax's Dense layers: the policy) to TF32's 10-bit
-mantissa, as a GPU's default precision does, to see whether that alone makes a clone fail. Writes
+matmul the clone traces (flax's Dense layers: the policy) to TF32's 10-bit mantissa, as a
+GPU's default precision does, to see whether that alone makes a clone fail. Writes
 ``benchmarks/results/bc_warm_start_seeds_<task>[_tf32]-<date>-<device>.{md,json}``.
 
   python benchmarks/bc_warm_start_seeds.py --env halfcheetah --seeds 64 [--tf32]
@@ -46,22 +46,10 @@ class Args:
   action dimensions)."""
 
 
-@contextlib.contextmanager
 def tf32_matmuls(on: bool):
-  """While tracing, every ``lax.dot_general`` takes its float inputs rounded to TF32."""
-  if not on:
-    yield
-    return
-  plain = jax.lax.dot_general
-
-  def rounded(a, b, *args, **kwargs):
-    return plain(common.tf32_round(a), common.tf32_round(b), *args, **kwargs)
-
-  jax.lax.dot_general = rounded
-  try:
-    yield
-  finally:
-    jax.lax.dot_general = plain
+  """While tracing, every matmul takes its float32 inputs rounded to TF32
+  (``common.tf32_inputs``; off: nothing changes)."""
+  return common.tf32_inputs() if on else contextlib.nullcontext()
 
 
 def main(args: Args) -> Path:

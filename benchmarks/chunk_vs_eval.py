@@ -18,7 +18,6 @@ import dataclasses
 import math
 import shlex
 import sys
-import time
 from pathlib import Path
 
 import jax
@@ -47,11 +46,7 @@ class Args:
 
 def timed(fn, repeats: int) -> tuple[float, list[float]]:
   """(seconds of the first call, compilation included; seconds of each later call)."""
-  times = []
-  for _ in range(repeats + 1):
-    start = time.perf_counter()
-    jax.block_until_ready(fn())
-    times.append(time.perf_counter() - start)
+  times = [common.timed(fn)[1] for _ in range(repeats + 1)]
   return times[0], times[1:]
 
 
@@ -61,11 +56,9 @@ def main(args: Args) -> Path:
   cfg = RunConfig(env=args.env, algo="cgail", k=args.k, seeds=args.seeds, chunks=args.chunks,
                   eval_episodes=args.eval_episodes)
   cfg.validate()
-  spec = envs.task_spec(args.env)
+  envs.task_spec(args.env)  # an unknown task: its one line before the demos are looked for
   expert_data = demos.load(args.env).replace(meta={})
-  raw_env = envs.make(args.env)
-  train_env = (envs.make(args.env, fixed_horizon=True)
-               if cfg.train_fixed_horizon() and spec.terminates else raw_env)
+  raw_env, train_env = envs.make_eval_and_train(args.env, cfg.train_fixed_horizon())
   precision = cfg.run_matmul_precision()
   with build.matmul_precision(precision):
     alg = build.build(cfg, train_env, expert_data)

@@ -161,10 +161,7 @@ def main(args: Args) -> Path:
   with build.matmul_precision(recipe.matmul_precision):  # as run.py's
     expert_data = demos.load(args.env, args.demos)
     meta, expert_data = expert_data.meta, expert_data.replace(meta={})
-    raw_env = envs.make(args.env)
-    spec = envs.task_spec(args.env)
-    train_env = (envs.make(args.env, fixed_horizon=True)
-                 if recipe.fixed_horizon and spec.terminates else raw_env)
+    raw_env, train_env = envs.make_eval_and_train(args.env, recipe.fixed_horizon)
     alg = build.build(cfg, train_env, expert_data, recipe)
     configs = [(point, k) for point in points for k in ks]
     hparams = [with_scalars(recipe.hparams, point, k) for point, k in configs

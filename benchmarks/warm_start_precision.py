@@ -71,7 +71,7 @@ def main(args: Args) -> Path:
   cfg = RunConfig(env=args.env, algo="gail", seeds=args.seeds, eval_episodes=args.eval_episodes,
                   init_from_bc=args.init_from_bc)
   cfg.validate()
-  spec = envs.task_spec(args.env)
+  envs.task_spec(args.env)  # an unknown task: its one line before the recipe is read
   recipe = build.imitation_recipe(cfg)
   if not recipe.init_from_bc:
     warm = [t for t, r in recipes.IMITATION.items() if r.init_from_bc]
@@ -79,9 +79,7 @@ def main(args: Args) -> Path:
                      f"{', '.join(warm)} or pass --init-from-bc")
   expert_data = demos.load(args.env)
   meta, expert_data = expert_data.meta, expert_data.replace(meta={})
-  raw_env = envs.make(args.env)
-  train_env = (envs.make(args.env, fixed_horizon=True)
-               if cfg.train_fixed_horizon(recipe) and spec.terminates else raw_env)
+  raw_env, train_env = envs.make_eval_and_train(args.env, cfg.train_fixed_horizon(recipe))
   alg = build.build(cfg, train_env, expert_data, recipe)
   seeds = list(range(args.seeds))
   cells = {}  # (made under, scored under) -> normalised score per seed

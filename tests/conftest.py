@@ -30,10 +30,9 @@ os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
 
 
-# Test files by their time on one core (`taskset -c 0 pytest -n 0 --durations=0`,
-# 2026-12-21), slowest first: with two workers and one file per worker at a time, a slow
-# file sent last keeps one core busy after the other has finished. Files not named run after
-# these.
+# Test files slowest first, by a one-core profile (benchmarks/results/test_suite-*): with
+# two workers taking one file at a time, a slow file sent last keeps one core busy after the
+# other has finished. Files not named run after these.
 SLOWEST_FIRST = ("test_sharding.py", "test_faults.py", "test_reproduce.py", "test_envs.py",
                  "test_ppo_learning.py", "test_generator_control.py",
                  "test_runner_pointmass.py", "test_dynamics.py", "test_adversarial.py",

@@ -88,6 +88,15 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
   return env
 
 
+def make_eval_and_train(name: str, fixed_horizon: bool):
+  """(the standard task, which evaluation always uses; the task to train on): one env,
+  unless ``fixed_horizon`` asks for a second on a task that ``terminates``."""
+  standard = make(name)
+  if fixed_horizon and task_spec(name).terminates:
+    return standard, make(name, fixed_horizon=True)
+  return standard, standard
+
+
 def on_local_device(sys):
   """``sys`` with its MJX model arrays on this process's first device.
 

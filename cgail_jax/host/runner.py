@@ -237,9 +237,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
-  raw_env = envs.make(cfg.env)  # evaluation: always the standard task
-  train_env = (envs.make(cfg.env, fixed_horizon=True)
-               if cfg.train_fixed_horizon() and spec.terminates else raw_env)
+  raw_env, train_env = envs.make_eval_and_train(cfg.env, cfg.train_fixed_horizon())
   alg = build(cfg, train_env, expert_data)
   pairs = run_grid(cfg)
   with_alpha = cfg.generator_control()

@@ -173,26 +173,27 @@ def claims_markdown(results: dict[str, TaskResults], threshold: float = THRESHOL
   """The paper's three claims, each answered per task and per C-GAIL k against the other
   methods: differences of seed means with 95% bootstrap CIs (each side's seeds resampled)."""
   header = ["Comparison", *(TASK_NAMES.get(t, t) for t in results)]
-  cgail = sorted({(m.k, m.name, m.label) for tr in results.values()
-                  for m in tr.methods.values() if m.method == "cgail"})
+  found = {m.name: m for tr in results.values() for m in tr.methods.values()}
+  cgail = sorted((m.k, n, m.label) for n, m in found.items() if m.method == "cgail")
+  others = [(n, m.label) for method in BASELINES for n, m in found.items()
+            if m.method == method]
+  # a seed that never stays above the threshold counts at its last evaluation
+  budget = lambda x, c: np.where(np.isnan(x), float(c.env_steps.max()), x)
   final_rows, reach_rows, osc_rows, signs = [], [], [], ([], [], [])
   for _, name, label in cgail:
-    for other in BASELINES:
-      others = {tr.methods[o].name: tr.methods[o].label for tr in results.values()
-                for o in tr.methods if tr.methods[o].method == other}
-      for other_name, other_label in others.items():
-        cells = []
-        for tr in results.values():
-          m, o = tr.methods.get(name), tr.methods.get(other_name)
-          if m is None or o is None:
-            cells.append("—")
-            continue
-          text, sign = _difference(normalize(tr.reference, m.returns),
-                                   normalize(tr.reference, o.returns), "+.2f")
-          cells.append(text + (CUT_MARK if m.cut or o.cut else ""))
-          if text != "—":
-            signs[0].append(sign)
-        final_rows.append([f"{label} − {other_label}", *cells])
+    for other_name, other_label in others:
+      cells = []
+      for tr in results.values():
+        m, o = tr.methods.get(name), tr.methods.get(other_name)
+        if m is None or o is None:
+          cells.append("—")
+          continue
+        text, sign = _difference(normalize(tr.reference, m.returns),
+                                 normalize(tr.reference, o.returns), "+.2f")
+        cells.append(text + (CUT_MARK if m.cut or o.cut else ""))
+        if text != "—":
+          signs[0].append(sign)
+      final_rows.append([f"{label} − {other_label}", *cells])
     reach, osc = [], []
     for tr in results.values():
       m, g = tr.methods.get(name), tr.methods.get("gail")
@@ -200,8 +201,6 @@ def claims_markdown(results: dict[str, TaskResults], threshold: float = THRESHOL
         reach.append("—")
         osc.append("—")
         continue
-      # a seed that never stays above the threshold counts at its last evaluation
-      budget = lambda x, c: np.where(np.isnan(x), float(c.env_steps.max()), x)
       rm, rg = seed_reaching(m.curves, tr.reference, threshold), seed_reaching(
           g.curves, tr.reference, threshold)
       counts = (f"({int(np.isfinite(rm).sum())}/{len(rm)} vs "

@@ -107,13 +107,17 @@ def oscillation(steps: np.ndarray, scores: np.ndarray) -> float:
   return float(scores[last_part(steps)].std())
 
 
+def seed_curves(curves: Curves, ref: Reference):
+  """Each seed's (env_steps, wall_s, normalised score), all [T] in env-step order."""
+  for s in np.unique(curves.seed):
+    rows = np.flatnonzero(curves.seed == s)
+    rows = rows[np.argsort(curves.env_steps[rows])]
+    yield curves.env_steps[rows], curves.wall_s[rows], normalize(ref, curves.returns[rows])
+
+
 def seed_oscillations(curves: Curves, ref: Reference) -> np.ndarray:
   """``oscillation`` of each seed's normalised curve, float64 [S] in seed order."""
-  out = []
-  for s in np.unique(curves.seed):
-    rows = curves.seed == s  # the std needs no order: last_part is a mask
-    out.append(oscillation(curves.env_steps[rows], normalize(ref, curves.returns[rows])))
-  return np.asarray(out)
+  return np.asarray([oscillation(steps, norm) for steps, _, norm in seed_curves(curves, ref)])
 
 
 def first_sustained_crossing(env_steps: np.ndarray, wall_s: np.ndarray, values: np.ndarray,
@@ -124,15 +128,6 @@ def first_sustained_crossing(env_steps: np.ndarray, wall_s: np.ndarray, values: 
     return Crossing(None, None)
   i = below[-1] + 1 if below.size else 0
   return Crossing(int(env_steps[i]), float(wall_s[i]))
-
-
-
-def seed_curves(curves: Curves, ref: Reference):
-  """Each seed's (env_steps, wall_s, normalised score), all [T] in env-step order."""
-  for s in np.unique(curves.seed):
-    rows = np.flatnonzero(curves.seed == s)
-    rows = rows[np.argsort(curves.env_steps[rows])]
-    yield curves.env_steps[rows], curves.wall_s[rows], normalize(ref, curves.returns[rows])
 
 
 def seed_reaching(curves: Curves, ref: Reference, threshold: float = THRESHOLD) -> np.ndarray:
