@@ -10,10 +10,10 @@
 #   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
 #   the discriminator's crossed with a policy delay (0 or 20 iterations).
 # PLAN m: what issue 42's grid costs beside C-GAIL/GAIL, and how often TF32 breaks HalfCheetah's
-#   warm start: benchmarks/warm_start_precision.py on 32 HalfCheetah seeds, what a chunk's evaluation
-#   costs against its training (benchmarks/chunk_vs_eval.py, Walker2d), then reproduce.py's AIRL,
-#   BC and DAgger programs (5 seeds, the recipes' budgets) on each task of TASKS (default:
-#   hopper), one after another, each alone on the card.
+#   warm start: reproduce.py's BC, DAgger and AIRL programs (5 seeds, the recipes' budgets) on
+#   each task of TASKS (default: hopper), one after another, each alone on the card; then what a
+#   chunk's evaluation costs against its training (benchmarks/chunk_vs_eval.py, Walker2d); then
+#   benchmarks/warm_start_precision.py on 32 HalfCheetah seeds.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
@@ -50,20 +50,20 @@ gp="grad_penalty=0,10" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning
 if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
 elif [ "$plan" = m ]; then
-  timeout $((seconds + 30)) python benchmarks/warm_start_precision.py --env halfcheetah \
-    --seeds 32 > "$out/warm_start_precision.log" 2>&1
-  log "warm_start_precision halfcheetah" $?
-  timeout $((seconds + 30)) python benchmarks/chunk_vs_eval.py --env walker2d \
-    > "$out/chunk_vs_eval.log" 2>&1
-  log "chunk_vs_eval walker2d" $?
-  cp benchmarks/results/warm_start_precision_* benchmarks/results/chunk_vs_eval_* "$out/" \
-    2>/dev/null
   for task in ${TASKS:-hopper}; do
     timeout $((seconds + 30)) python experiments/reproduce.py --env "$task" --methods airl bc \
       dagger --max-seconds "$seconds" --results "$out/results" --runs-dir "$out/runs_$task" \
       > "$out/reproduce_$task.log" 2>&1
     log "reproduce.py $task airl bc dagger" $?
   done
+  timeout $((seconds + 30)) python benchmarks/chunk_vs_eval.py --env walker2d \
+    > "$out/chunk_vs_eval.log" 2>&1
+  log "chunk_vs_eval walker2d" $?
+  cp benchmarks/results/chunk_vs_eval_* "$out/" 2>/dev/null
+  timeout $((seconds + 30)) python benchmarks/warm_start_precision.py --env halfcheetah \
+    --seeds 32 > "$out/warm_start_precision.log" 2>&1
+  log "warm_start_precision halfcheetah" $?
+  cp benchmarks/results/warm_start_precision_* "$out/" 2>/dev/null
 else
   search ant lr recipe "" "$ant_lr" &
   search ant dlr_delay recipe "" "disc_learning_rate=3e-4,1e-4;policy_delay=0,20" &
