@@ -15,7 +15,6 @@ the part that fewer evaluations could save (issue 42's GPU-time bar). Writes
 from __future__ import annotations
 
 import dataclasses
-import math
 import shlex
 import sys
 from pathlib import Path
@@ -27,7 +26,7 @@ import tyro
 import common
 from cgail_jax import envs
 from cgail_jax.data import demos
-from cgail_jax.host import build, cli, runner
+from cgail_jax.host import build, cli, loop, runner
 from cgail_jax.host.config import RunConfig
 
 
@@ -65,7 +64,7 @@ def main(args: Args) -> Path:
     pairs = runner.run_grid(cfg)
     sweep = runner.place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],
                                [s for _, _, s in pairs], expert_data, 1)
-    iters = max(1, math.ceil(alg.default_total / alg.steps_per_step / args.chunks))
+    iters = loop.iterations_per_chunk(alg.default_total, alg.steps_per_step, args.chunks)
     chunk = runner.chunk_program(alg, iters)
     eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
     keys = jax.vmap(lambda k: jax.random.split(k)[1])(sweep.keys)

@@ -32,7 +32,7 @@ import tyro
 import common
 from cgail_jax import envs, recipes
 from cgail_jax.data import demos, scores
-from cgail_jax.host import build, cli, runner
+from cgail_jax.host import build, cli, loop, runner
 from cgail_jax.host.config import RunConfig
 
 PPO_STATIC = {f.name for f in dataclasses.fields(recipes.PPOConfig)}
@@ -168,7 +168,7 @@ def main(args: Args) -> Path:
                for _ in range(args.seeds)]
     seeds = [s for _ in configs for s in range(args.first_seed, args.first_seed + args.seeds)]
     sweep = runner.place_sweep(alg, hparams, seeds, expert_data, 1)
-    iters = max(1, math.ceil(args.total_steps / alg.steps_per_step / args.chunks))
+    iters = loop.iterations_per_chunk(args.total_steps, alg.steps_per_step, args.chunks)
     chunk = runner.chunk_program(alg, iters)
     eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
     state, keys = sweep.state, sweep.keys

@@ -9,7 +9,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
-import math
 from pathlib import Path
 from typing import Any, Callable
 
@@ -21,6 +20,7 @@ from cgail_jax.adversarial import Adversarial
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
                                  DAggerHParams, warm_start)
 from cgail_jax.data import demos, experts
+from cgail_jax.host import loop
 from cgail_jax.host.config import RunConfig
 from cgail_jax.ppo import PPO, PPOConfig
 
@@ -156,7 +156,7 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData,
   # every round the run will take (the runner's count: whole rounds in each chunk), so the
   # ring buffer never overwrites the demonstrations
   total = cfg.total_steps or dr.rounds * rows
-  rounds = cfg.chunks * max(1, math.ceil(total / rows / cfg.chunks))
+  rounds = cfg.chunks * loop.iterations_per_chunk(total, rows, cfg.chunks)
   dagger_cfg = DAggerConfig(
       num_envs=num_envs, rollout_length=dr.rollout_length,
       bc_steps_per_round=dr.bc_steps_per_round,

@@ -19,7 +19,7 @@ import numpy as np
 
 from cgail_jax import envs, evaluation, recipes
 from cgail_jax.data import experts
-from cgail_jax.host import cli, interrupts, rundir, runner
+from cgail_jax.host import cli, interrupts, loop, rundir, runner
 from cgail_jax.host.config import DEFAULT_IN_DOC
 from cgail_jax.ppo import PPO, PPOConfig, scan_steps
 
@@ -108,7 +108,7 @@ def build(args: Args):
                if getattr(args, k) is not None}
   hparams = dataclasses.replace(recipe.hparams, **overrides)
   total = args.total_steps or recipe.total_steps
-  iters = max(1, math.ceil(total / config.steps_per_iteration / args.chunks))
+  iters = loop.iterations_per_chunk(total, config.steps_per_iteration, args.chunks)
   return config, hparams, iters
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 import time
 from typing import Any, Callable, Sequence
 
@@ -14,6 +15,12 @@ from cgail_jax.host import curves, interrupts, rundir, sharding
 
 # chunk_fn(state, key) -> (state, key, metrics): jitted, one lax.scan of training steps.
 ChunkFn = Callable[[Any, Any], tuple[Any, Any, dict]]
+
+
+def iterations_per_chunk(total_steps: int, steps_per_iteration: int, chunks: int) -> int:
+  """Training iterations in each of ``chunks`` chunks: ``total_steps`` rounded up to whole
+  iterations in every chunk, at least one."""
+  return max(1, math.ceil(total_steps / steps_per_iteration / chunks))
 
 
 def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: int,

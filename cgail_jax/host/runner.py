@@ -243,7 +243,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
   with_alpha = cfg.generator_control()
   labels = [run_label(k, a, s, with_alpha) for k, a, s in pairs]
   total = cfg.total_steps or alg.default_total
-  iters = max(1, math.ceil(total / alg.steps_per_step / cfg.chunks))
+  iters = loop.iterations_per_chunk(total, alg.steps_per_step, cfg.chunks)
   steps_per_chunk = iters * alg.steps_per_step
   num_devices = sharding.device_count(cfg.devices)
   sharding.check_env_split(len(pairs), alg.num_envs, num_devices)
