@@ -14,11 +14,15 @@
 #   each task of TASKS (default: hopper), one after another, each alone on the card; then what a
 #   chunk's evaluation costs against its training (benchmarks/chunk_vs_eval.py, Walker2d); then
 #   benchmarks/warm_start_precision.py on 32 HalfCheetah seeds.
+# PLAN s: from a fresh policy (no BC warm start, PPO's running input statistics), GAIL
+#   (k = 0) only, 2 seeds, side by side: on Ant and HalfCheetah brax's PPO choices (their
+#   experts'), on Walker2d the recipe's PPO with Hopper's std floor; 2048 envs x 10 steps
+#   (JaxIRL's iteration) against 256 x 20 x 4, and a state-only discriminator.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tam]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|a|m]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tams]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|a|m|s]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -27,6 +31,7 @@ out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
 share=0.9  # of the card's memory a process takes; plan a runs six programs
 [ "$plan" = a ] && share=0.15
+[ "$plan" = s ] && share=0.11
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
@@ -64,6 +69,22 @@ elif [ "$plan" = m ]; then
     --seeds 32 > "$out/warm_start_precision.log" 2>&1
   log "warm_start_precision halfcheetah" $?
   cp benchmarks/results/warm_start_precision_* "$out/" 2>/dev/null
+elif [ "$plan" = s ]; then
+  scratch="normalize_observations=true,matmul_precision=default"
+  e2048="num_envs=2048,unroll_length=10,num_unrolls=1,$scratch"
+  floor="policy_min_std=0.2"
+  s() {  # task tag ppo static grid total_steps chunks: GAIL from scratch, 2 seeds
+    search "$1" "$2" "$3" "$4" "$5" --k 0 --init-from-bc 0 --total-steps "$6" --chunks "$7" \
+      --eval-episodes 16
+  }
+  s ant brax_e2048 brax "$e2048" "learning_rate=3e-4;entropy_cost=1e-3,0" 40000000 16 &
+  s ant brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4;entropy_cost=1e-3,0" 40000000 16 &
+  s halfcheetah brax_e256 brax "$scratch" "learning_rate=3e-4" 10000000 10 &
+  s halfcheetah brax_e2048 brax "$e2048" "learning_rate=3e-4,1e-4" 20000000 16 &
+  s halfcheetah brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4" 20000000 16 &
+  s walker2d floor_e256 recipe "$scratch,$floor" "learning_rate=3e-4" 10000000 10 &
+  s walker2d floor_e2048 recipe "$e2048,$floor" "learning_rate=3e-4,1e-4" 20000000 16 &
+  s walker2d floor_e2048_state recipe "$e2048,$floor,disc_input=state" "learning_rate=3e-4,1e-4" 20000000 16 &
 else
   search ant lr recipe "" "$ant_lr" &
   search ant dlr_delay recipe "" "disc_learning_rate=3e-4,1e-4;policy_delay=0,20" &

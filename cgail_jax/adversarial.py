@@ -29,8 +29,8 @@ from flax import struct
 from cgail_jax import networks, replay as replay_lib
 from cgail_jax.data import demos
 from cgail_jax import generator_control as gc
-from cgail_jax.discriminator import (REWARDS, Batch, Discriminator, controlled_loss,
-                                     gradient_penalty)
+from cgail_jax.discriminator import (INPUT_KINDS, REWARDS, Batch, Discriminator,
+                                     controlled_loss, gradient_penalty)
 from cgail_jax.normalization import RunningStats
 from cgail_jax.ppo import PPO, PPOHParams, TrainState, Transition, episode_metrics
 
@@ -63,6 +63,9 @@ class AdversarialConfig:
   (0 turns it off for a run of the grid)."""
   reward: str = "positive"
   """GAIL's generator reward: ``discriminator.REWARDS``."""
+  disc_input: str = "state_action"
+  """What the discriminator sees: "state_action" (s, a) or "state" (s only, JaxIRL's):
+  ``discriminator.INPUT_KINDS``."""
 
   def validate(self) -> None:
     if self.disc_input_norm not in INPUT_NORMS:
@@ -70,6 +73,9 @@ class AdversarialConfig:
                        f"got {self.disc_input_norm!r}")
     if self.reward not in REWARDS:
       raise ValueError(f"reward must be one of {', '.join(REWARDS)}, got {self.reward!r}")
+    if self.disc_input not in INPUT_KINDS:
+      raise ValueError(f"disc_input must be one of {', '.join(INPUT_KINDS)}, "
+                       f"got {self.disc_input!r}")
     if self.replay_size < 0:
       raise ValueError(f"replay_size must be >= 0, got {self.replay_size}")
 
@@ -121,7 +127,8 @@ class Adversarial:
     if config.generator_control is not None:
       density = gc.fit_for_policy(config.generator_control, expert, ppo.actor_critic.policy,
                                   ppo.config.normalize_observations)
-    return cls(ppo, Discriminator(config.algo, tuple(config.disc_hidden)), config, stats,
+    return cls(ppo, Discriminator(config.algo, tuple(config.disc_hidden),
+                                      input_kind=config.disc_input), config, stats,
                density)
 
   @property

@@ -37,6 +37,7 @@ from cgail_jax import networks
 from cgail_jax.normalization import RunningStats
 
 ALGOS = ("gail", "airl")
+INPUT_KINDS = ("state_action", "state")  # what the discriminator sees of a sample
 
 
 class Batch(NamedTuple):
@@ -91,28 +92,34 @@ def gradient_penalty(grad_norms, target):
   return jnp.mean((grad_norms - target) ** 2)
 
 
+def _net_input(obs, action, state_only: bool):
+  return obs if state_only else jnp.concatenate([obs, action], -1)
+
+
 class _GailNet(nn.Module):
   hidden: Sequence[int]
   activation: str
+  state_only: bool = False
 
   @nn.compact
   def __call__(self, obs, action):
     return networks.MLP(self.hidden, 1, self.activation)(
-        jnp.concatenate([obs, action], -1))[..., 0]
+        _net_input(obs, action, self.state_only))[..., 0]
 
 
 class _AirlNet(nn.Module):
-  """g(s, a) and the shaping potential h(s)."""
+  """g(s, a) (or g(s), state-only) and the shaping potential h(s)."""
 
   hidden: Sequence[int]
   activation: str
+  state_only: bool = False
 
   def setup(self):
     self.g = networks.MLP(self.hidden, 1, self.activation)
     self.h = networks.MLP(self.hidden, 1, self.activation)
 
   def __call__(self, obs, action, next_obs, terminal, discount):
-    g = self.g(jnp.concatenate([obs, action], -1))[..., 0]
+    g = self.g(_net_input(obs, action, self.state_only))[..., 0]
     return g + discount * (1.0 - terminal) * self.h(next_obs)[..., 0] - self.h(obs)[..., 0]
 
 
@@ -121,21 +128,31 @@ class Discriminator:
   """A GAIL or AIRL discriminator. Static; its parameters live in the training state.
 
   Observations are normalised with ``obs_stats`` (the demonstrations' fixed statistics, or
-  running ones over both batches), actions with ``act_stats`` where given.
+  running ones over both batches), actions with ``act_stats`` where given. ``inputs``
+  "state" drops the action: D(s) (AIRL: g(s)), so the policy's action noise, which
+  deterministic demos lack, is not what tells the two batches apart.
   """
 
   algo: str = "gail"
   hidden: Sequence[int] = (256, 256)
   activation: str = "relu"
+  input_kind: str = "state_action"
 
   def __post_init__(self):
     if self.algo not in ALGOS:
       raise ValueError(f"unknown discriminator {self.algo!r}; valid: {', '.join(ALGOS)}")
+    if self.input_kind not in INPUT_KINDS:
+      raise ValueError(f"unknown discriminator input {self.input_kind!r}; valid: "
+                       f"{', '.join(INPUT_KINDS)}")
+
+  @property
+  def state_only(self) -> bool:
+    return self.input_kind == "state"
 
   @property
   def module(self) -> nn.Module:
     net = _GailNet if self.algo == "gail" else _AirlNet
-    return net(tuple(self.hidden), self.activation)
+    return net(tuple(self.hidden), self.activation, self.state_only)
 
   def init(self, key, obs_size: int, act_size: int) -> Any:
     obs, act = jnp.zeros((1, obs_size)), jnp.zeros((1, act_size))
@@ -186,6 +203,7 @@ class Discriminator:
     def f_sum(obs, action, next_obs):
       return jnp.sum(self.apply(params, obs, action, next_obs, terminal, discount))
 
-    argnums = (0, 1) if self.algo == "gail" else (0, 1, 2)
+    argnums = (0,) if self.state_only else (0, 1)  # the inputs f depends on
+    argnums = argnums + ((2,) if self.algo == "airl" else ())
     grads = jax.grad(f_sum, argnums=argnums)(*points)
     return jnp.sqrt(sum(jnp.sum(g ** 2, axis=-1) for g in grads))
