@@ -200,9 +200,37 @@ def test_logit_reward_is_log_d_minus_log_one_minus_d():
                              -np.log1p(-d), rtol=1e-4, atol=1e-5)
 
 
+@pytest.mark.parametrize("algo", ["gail", "airl"])
+def test_state_only_discriminator_ignores_the_action(algo):
+  rng = np.random.default_rng(2)
+  obs, next_obs = (jnp.asarray(rng.normal(size=(6, 3)), jnp.float32) for _ in range(2))
+  acts = [jnp.asarray(rng.uniform(-1, 1, size=(6, 2)), jnp.float32) for _ in range(2)]
+  batches = [Batch(obs, a, next_obs, jnp.zeros(6), jnp.zeros(6)) for a in acts]
+  stats = RunningStats.create(3)
+  for kind, same in (("state", True), ("state_action", False)):
+    disc = Discriminator(algo, hidden=(8,), input_kind=kind)
+    params = disc.init(jax.random.PRNGKey(0), 3, 2)
+    first, second = (np.asarray(disc.logits(params, stats, b, 0.99)) for b in batches)
+    assert np.allclose(first, second) == same, kind
+
+
+def test_state_only_gradient_penalty_is_the_state_weights_norm():
+  disc = Discriminator("gail", hidden=(), input_kind="state")
+  params = disc.init(jax.random.PRNGKey(0), 3, 2)
+  kernel = np.asarray(params["params"]["MLP_0"]["Dense_0"]["kernel"])[:, 0]
+  assert kernel.shape == (3,)  # no weights on the action at all
+  rng = np.random.default_rng(0)
+  batch = lambda: Batch(*(jnp.asarray(rng.normal(size=s), jnp.float32)
+                          for s in ((6, 3), (6, 2), (6, 3), (6,), (6,))))
+  norms = disc.input_grad_norms(params, RunningStats.create(3), batch(), batch(), 0.99,
+                                jax.random.PRNGKey(1))
+  np.testing.assert_allclose(np.asarray(norms), np.full(6, np.linalg.norm(kernel)), rtol=1e-5)
+
+
 def test_bad_ingredient_settings_are_refused():
   expert = constant_expert(0.8)
   for bad, message in ((dict(disc_input_norm="batch"), "disc_input_norm"),
+                       (dict(disc_input="action"), "disc_input must be"),
                        (dict(reward="log"), "reward must be"),
                        (dict(replay_size=-1), "replay_size")):
     with pytest.raises(ValueError, match=message):
