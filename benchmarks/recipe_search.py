@@ -49,6 +49,9 @@ class Args:
   """Task."""
   tag: str = "search"
   """Names the result files: recipe_search_<env>_<tag>."""
+  recipe: str = "scratch"
+  """The task's recipe the search starts from: scratch (run.py's default, a fresh policy)
+  or warm (BC-warm-started; run.py's --recipe)."""
   ppo: str = "recipe"
   """The generator's PPO variant, before --static: recipe (the task's imitation recipe) or
   brax (recipes.BRAX_PPO's fields over it, as train_expert.py --ppo brax)."""
@@ -152,7 +155,8 @@ def main(args: Args) -> Path:
   static = {**recipes.ppo_preset(args.ppo), **parse_static(args.static)}
   points = parse_grid(args.grid)
   ks = [float(v) for v in args.k.split(",")]
-  cfg = RunConfig(env=args.env, algo="cgail", k=args.k, seeds=args.seeds, demos=args.demos,
+  cfg = RunConfig(env=args.env, algo="cgail", recipe=args.recipe, k=args.k, seeds=args.seeds,
+                  demos=args.demos,
                   eval_episodes=args.eval_episodes, init_from_bc=args.init_from_bc)
   cfg.validate()
   if args.first_seed < 0:

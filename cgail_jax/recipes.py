@@ -3,7 +3,8 @@
 - ``EXPERT``: the PPO that trains each task's expert (``experiments/train_expert.py``);
   ``BRAX_PPO`` turns brax's PPO choices on over it (``--ppo brax``).
 - ``IMITATION``: what ``experiments/run.py`` trains gail, cgail and airl with: the
-  generator's PPO sizes and scalars, the discriminator, the reward, episodes and budget.
+  generator's PPO sizes and scalars, the discriminator, the reward, episodes and budget,
+  from a fresh policy; ``WARM_START``: the BC-warm-started ones (``--recipe warm``).
 - ``BC``, ``DAGGER``: the supervised baselines.
 - ``SMOKE``: the tiny sizes of ``--preset smoke``.
 
@@ -138,26 +139,50 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
       total_steps=total_steps, init_from_bc=init_from_bc)
 
 
-# Budgets: 1e7 env steps as imitation's benchmark; Swimmer 3e6 (where it was measured) and
-# HalfCheetah 5e6, so that each fits one 10-minute GPU job (docs/recipes.md).
-# The std floor of 0.2 on Hopper and Swimmer; on Ant it made every row worse. Ant,
-# HalfCheetah and Walker2d start from BC's policy (BC's own 100,000 steps), and PPO keeps
-# BC's input statistics, whose drift undid the warm start; Walker2d's held over seeds only
-# at a tenth of the expert's step, Ant's on its new demos likewise. HalfCheetah runs at
-# full float32 precision: under the GPU's default (TF32) one seed's warm start failed
-# (docs/recipes.md).
+# Budgets: 1e7 env steps as imitation's benchmark; Swimmer 3e6 (where it was measured).
+# Every policy starts fresh (its parameters and input statistics without the demos; the
+# discriminator alone sees them), as the paper's. The std floor of 0.2 on Hopper and
+# Swimmer; on Ant it made every row worse (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
+    "ant": _from_expert("ant", 10_000_000),
+    "halfcheetah": _from_expert("halfcheetah", 10_000_000),
+    "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
+    "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
+    "walker2d": _from_expert("walker2d", 10_000_000),
+}
+
+# The warm-started recipes (run.py's defaults from 2026-12-21 to 2026-12-24, `--recipe
+# warm`): the policy starts as BC's (100,000 steps, BC's recipe) and PPO keeps BC's input
+# statistics, whose drift undid the warm start; Ant's and Walker2d's held over seeds only
+# at a tenth of the expert's step. HalfCheetah's runs at full float32: under the GPU's
+# default (TF32) one seed's warm start failed. Budget 5e6 on HalfCheetah, to fit one
+# 10-minute GPU job (docs/recipes.md).
+WARM_START: dict[str, ImitationRecipe] = {
     "ant": _from_expert("ant", 10_000_000, init_from_bc=100_000,
                         normalize_observations=False, learning_rate=3e-5),
     "halfcheetah": dataclasses.replace(
         _from_expert("halfcheetah", 5_000_000, init_from_bc=100_000,
                      normalize_observations=False), matmul_precision="highest"),
-    "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
-    "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
     "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=100_000,
                              normalize_observations=False, learning_rate=3e-5),
 }
+RECIPE_KINDS = ("scratch", "warm")  # run.py's --recipe
+
+
+def imitation(task: str, kind: str = "scratch") -> ImitationRecipe:
+  """The task's adversarial recipe: ``IMITATION`` (from a fresh policy) or ``WARM_START``.
+  Raises ValueError for an unknown kind, or "warm" on a task that has none."""
+  if kind not in RECIPE_KINDS:
+    raise ValueError(f"--recipe must be one of {', '.join(RECIPE_KINDS)}, got {kind!r}")
+  if kind == "warm":
+    if task not in WARM_START:
+      raise ValueError(f"--recipe warm: {task} has no warm-started recipe (those of "
+                       f"{', '.join(WARM_START)}); --init-from-bc N warm-starts its own")
+    return WARM_START[task]
+  return IMITATION[task]
+
+
 DEFAULT_K = {"cgail": "1"}  # --k when not given; every other algorithm: 0
 MATMUL_PRECISIONS = ("default", "high", "highest")  # JAX's names
 DENSITY_STEPS = 10_000  # BC steps fitting the expert density of the generator controller

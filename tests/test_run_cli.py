@@ -143,58 +143,84 @@ def test_bc_and_dagger_keep_the_experts_std_floor_unless_told():
   assert build.bc_policy(RunConfig(env="hopper", algo="gail"), hopper).policy_min_std == 0.2
 
 
+def test_every_default_recipe_starts_from_a_fresh_policy():
+  from cgail_jax import recipes
+  for env in recipes.IMITATION:  # the policy's parameters and input statistics its own
+    recipe = build.imitation_recipe(RunConfig(env=env))
+    assert recipe.init_from_bc == 0 and recipe.ppo.normalize_observations, env
+    assert build.config_record(RunConfig(env=env))["recipe"] == "scratch"
+
+
 def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
   from cgail_jax import recipes
   for env in ("halfcheetah", "walker2d"):
-    recipe = build.imitation_recipe(RunConfig(env=env))
-    assert recipe.init_from_bc == recipes.IMITATION[env].init_from_bc
-    assert recipe.hparams.ppo.policy_delay == recipes.IMITATION[env].hparams.ppo.policy_delay
-    told = RunConfig(env=env, init_from_bc=7, policy_delay=3)
+    recipe = build.imitation_recipe(RunConfig(env=env, recipe="warm"))
+    assert recipe == recipes.WARM_START[env] and recipe.init_from_bc == 100_000
+    assert not recipe.ppo.normalize_observations  # BC's input statistics kept
+    told = RunConfig(env=env, recipe="warm", init_from_bc=7, policy_delay=3)
     recipe = build.imitation_recipe(told)
     assert (recipe.init_from_bc, recipe.hparams.ppo.policy_delay) == (7, 3)
     # config.json's args and recipe write the values the run used
     assert {k: build.config_record(told)[k] for k in ("init_from_bc", "policy_delay")} == {
         "init_from_bc": 7, "policy_delay": 3}
     assert build.recipe_record(told)["init_from_bc"] == 7
-    assert build.config_record(RunConfig(env=env))["init_from_bc"] == \
-        recipes.IMITATION[env].init_from_bc
+    assert build.config_record(RunConfig(env=env, recipe="warm"))["init_from_bc"] == 100_000
+    # --init-from-bc alone warm-starts the scratch recipe, whose PPO merges its statistics
+    alone = build.imitation_recipe(RunConfig(env=env, init_from_bc=7))
+    assert alone.init_from_bc == 7 and alone.ppo.normalize_observations
   # --preset smoke keeps a warm start but makes it tiny; BC fits the demos' statistics
   # whatever PPO's normalize_observations says (PPO then keeps or updates them)
   from cgail_jax.baselines import BCConfig
-  for env in recipes.IMITATION:
-    smoke = build.imitation_recipe(RunConfig(env=env, preset="smoke"))
-    assert smoke.init_from_bc == (recipes.SMOKE_BC_STEPS if recipes.IMITATION[env].init_from_bc
-                                  else 0)
-    assert BCConfig.from_ppo(recipes.IMITATION[env].ppo).normalize_observations
+  for kind, table in (("scratch", recipes.IMITATION), ("warm", recipes.WARM_START)):
+    for env in table:
+      smoke = build.imitation_recipe(RunConfig(env=env, preset="smoke", recipe=kind))
+      assert smoke.init_from_bc == (recipes.SMOKE_BC_STEPS if kind == "warm" else 0)
+      assert BCConfig.from_ppo(table[env].ppo).normalize_observations
   for bad, flag in ((dict(init_from_bc=-1), "--init-from-bc"),
-                    (dict(policy_delay=-1), "--policy-delay")):
+                    (dict(policy_delay=-1), "--policy-delay"),
+                    (dict(recipe="warm"), "hopper has no warm-started recipe"),
+                    (dict(recipe="warm", env="ant", algo="bc"), "bc has no adversarial")):
     with pytest.raises(ValueError, match=flag):
-      RunConfig(env="hopper", **bad).validate()
+      RunConfig(**{"env": "hopper", **bad}).validate()
 
 
 def test_a_record_from_before_the_warm_start_settings_reads_as_without_them():
   import json
-  from cgail_jax import recipes
-  warm = recipes.IMITATION["ant"].init_from_bc
-  for env, changed in (("hopper", []), ("ant", [f"init_from_bc: 0 -> {warm}"]),
-                       ("halfcheetah", ["init_from_bc: 0 -> 100000",
-                                        "matmul_precision: None -> 'highest'"])):
-    cfg = RunConfig(env=env)
+  for env, kind, changed in (("hopper", "scratch", []),
+                             ("ant", "warm", ["init_from_bc: 0 -> 100000"]),
+                             ("halfcheetah", "warm", ["init_from_bc: 0 -> 100000",
+                                                      "matmul_precision: None -> 'highest'"])):
+    cfg = RunConfig(env=env, recipe=kind)
     old = json.loads(json.dumps(build.recipe_record(cfg), default=str))
     del old["hparams"]["ppo"]["policy_delay"], old["init_from_bc"], old["matmul_precision"]
     assert build.recipe_changes(cfg, old) == changed
 
 
+def test_a_record_from_before_recipe_kinds_resumes_under_the_recipe_that_made_it():
+  for env, algo, warm, kind in (("walker2d", "cgail", 100_000, "warm"),
+                                ("walker2d", "cgail", 0, "scratch"),
+                                ("hopper", "gail", 100_000, "scratch"),
+                                ("ant", "bc", 100_000, "scratch")):
+    record = build.config_record(RunConfig(env=env, algo=algo))
+    del record["recipe"]
+    record["init_from_bc"] = warm
+    assert build.from_record(record).recipe == kind, (env, algo, warm)
+  record = build.config_record(RunConfig(env="ant", recipe="warm"))
+  record["init_from_bc"] = 0  # a record that names its recipe keeps it
+  assert build.from_record(record).recipe == "warm"
+
+
 def test_matmul_precision_is_the_recipes_for_the_adversarial_learners_unless_told():
   from cgail_jax import recipes
-  assert recipes.IMITATION["halfcheetah"].matmul_precision == "highest"
+  assert recipes.WARM_START["halfcheetah"].matmul_precision == "highest"
   for env, algo, want in (("halfcheetah", "gail", "highest"), ("halfcheetah", "airl", "highest"),
                           ("hopper", "cgail", None), ("halfcheetah", "bc", None),
                           ("halfcheetah", "dagger", None)):
-    cfg = RunConfig(env=env, algo=algo)
+    kind = "warm" if env == "halfcheetah" and algo not in ("bc", "dagger") else "scratch"
+    cfg = RunConfig(env=env, algo=algo, recipe=kind)
     assert cfg.run_matmul_precision() == want, (env, algo)
     assert build.config_record(cfg)["matmul_precision"] == want
-  told = RunConfig(env="halfcheetah", matmul_precision="default")
+  told = RunConfig(env="halfcheetah", recipe="warm", matmul_precision="default")
   assert told.run_matmul_precision() == "default"
   assert build.recipe_record(told)["matmul_precision"] == "default"
   assert RunConfig(env="hopper", algo="bc", matmul_precision="high").run_matmul_precision() \

@@ -37,8 +37,9 @@ class Algorithm:
 
 
 def imitation_recipe(cfg: RunConfig) -> recipes.ImitationRecipe:
-  """The task's ``recipes.IMITATION`` entry with the flags (and ``--preset smoke``) over it."""
-  recipe = recipes.IMITATION[cfg.env]
+  """The task's recipe of kind ``--recipe`` (``recipes.imitation``) with the other flags (and
+  ``--preset smoke``) over it."""
+  recipe = cfg.imitation_recipe()
   ppo_cfg, adv_cfg = recipe.ppo, recipe.adversarial
   if cfg.preset == "smoke":
     ppo_cfg = dataclasses.replace(ppo_cfg, **recipes.SMOKE_PPO)
@@ -206,7 +207,16 @@ def from_record(record: dict) -> RunConfig:
   fields = {f.name: f for f in dataclasses.fields(RunConfig)}
   values = {k: (Path(v) if v is not None and k in ("demos", "out", "resume") else v)
             for k, v in record.items() if k in fields}
+  if "recipe" not in record and _made_warm(record):
+    values["recipe"] = "warm"  # recorded before --recipe, when warm was their default
   return RunConfig(**values)
+
+
+def _made_warm(record: dict) -> bool:
+  """Whether a config.json ``args`` from before ``--recipe`` ran a warm-started recipe: an
+  adversarial learner on a task that had one, with its BC warm start on."""
+  return (record.get("env") in recipes.WARM_START and record.get("algo") in
+          ("gail", "cgail", "airl") and bool(record.get("init_from_bc")))
 
 
 # Recipe settings added after runs were recorded, with the value that reproduces what

@@ -37,6 +37,11 @@ class RunConfig:
   """Seeds per (k, alpha) (seed, seed+1, ...), vmapped in the same program."""
   seed: int = 0
   """First seed."""
+  recipe: Literal["scratch", "warm"] = "scratch"
+  """The adversarial learners' recipe (gail, cgail, airl): scratch, from a fresh policy as
+  the paper trains; warm, the BC-warm-started recipes of Ant, HalfCheetah and Walker2d
+  (BC's policy and input statistics, a smaller PPO step on Ant and Walker2d, full float32
+  on HalfCheetah; docs/recipes.md). Other flags override single fields of either."""
   preset: Literal["default", "smoke"] = "default"
   """smoke: a tiny run (8 envs, a few iterations) that exercises the whole path on a CPU."""
   total_steps: int | None = None
@@ -137,7 +142,7 @@ class RunConfig:
     if self.fixed_horizon is not None:
       return self.fixed_horizon
     if self.algo in ("gail", "cgail"):
-      return (recipe or recipes.IMITATION[self.env]).fixed_horizon
+      return (recipe or self.imitation_recipe()).fixed_horizon
     return self.algo == "airl"
 
   def train_normalize_reward(self, recipe: "recipes.ImitationRecipe | None" = None) -> bool:
@@ -146,7 +151,7 @@ class RunConfig:
     if self.normalize_reward is not None:
       return self.normalize_reward
     if self.algo in ("gail", "cgail"):
-      return (recipe or recipes.IMITATION[self.env]).adversarial.normalize_reward
+      return (recipe or self.imitation_recipe()).adversarial.normalize_reward
     return self.algo == "airl"
 
   def run_matmul_precision(self, recipe: "recipes.ImitationRecipe | None" = None
@@ -156,8 +161,12 @@ class RunConfig:
     if self.matmul_precision is not None:
       return self.matmul_precision
     if self.algo in ("gail", "cgail", "airl"):
-      return (recipe or recipes.IMITATION[self.env]).matmul_precision
+      return (recipe or self.imitation_recipe()).matmul_precision
     return None
+
+  def imitation_recipe(self) -> "recipes.ImitationRecipe":
+    """The task's adversarial recipe of kind --recipe, before the other flags."""
+    return recipes.imitation(self.env, self.recipe)
 
   def bc_recipe(self) -> recipes.BCRecipe:
     """BC's (and DAgger's) settings: the task's ``recipes.BC`` entry, under the flags."""
@@ -173,6 +182,10 @@ class RunConfig:
   def validate(self) -> None:
     if self.algo not in ALGOS:
       raise ValueError(f"unknown algorithm {self.algo!r}; valid: {', '.join(ALGOS)}")
+    if self.recipe != "scratch":
+      if self.algo in ("bc", "dagger"):
+        raise ValueError(f"--recipe {self.recipe}: {self.algo} has no adversarial recipe")
+      recipes.imitation(self.env, self.recipe)  # a task without one: its own line
     ks = self.ks()
     if self.algo == "gail" and any(v != 0 for v in ks):
       raise ValueError("--algo gail is k = 0; use --algo cgail for k > 0")
