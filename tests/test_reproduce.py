@@ -195,11 +195,14 @@ def test_policy_min_std_reaches_every_program(tmp_path):
   assert [p.config.policy_init_std for p in programs] == [0.69] * 4
 
 
-def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(tmp_path):
+def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(tmp_path,
+                                                                               monkeypatch):
+  import dataclasses
   from cgail_jax import recipes
-  assert recipes.IMITATION["halfcheetah"].matmul_precision == "highest"
-  for env, want in (("halfcheetah", "highest"),
-                    (TASK, recipes.IMITATION[TASK].matmul_precision)):
+  monkeypatch.setitem(recipes.IMITATION, "halfcheetah", dataclasses.replace(
+      recipes.IMITATION["halfcheetah"], matmul_precision="highest"))
+  assert recipes.IMITATION[TASK].matmul_precision is None
+  for env, want in (("halfcheetah", "highest"), (TASK, None)):
     programs = reproduce.plan(tiny(tmp_path, env=env))
     assert [p.name for p in programs] == ["cgail", "airl", "bc", "dagger"]
     # BC's and DAgger's too, which run.py alone leaves at JAX's own setting
