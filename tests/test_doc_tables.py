@@ -16,6 +16,36 @@ from paper.run_files import SummaryError
 from conftest import ROOT
 
 # ---------------------------------------------------------------------------------------
+# The committed documents
+
+
+def _results_readmes() -> list[Path]:
+  """Every README under results/ but results/README.md, the index of the folders."""
+  return sorted(p for p in (ROOT / "results").rglob("README.md") if p.parent != ROOT / "results")
+
+
+def test_every_table_in_a_document_matches_the_files_of_its_runs():
+  docs = doc_tables.documents(ROOT)
+  assert ROOT / "README.md" in docs
+  assert ROOT / "results" / "recipe_defaults_alone" / "README.md" in docs
+  stale = {str(d.relative_to(ROOT)): doc_tables.stale(d) for d in docs}
+  stale = {d: diff for d, diff in stale.items() if diff}
+  assert not stale, ("tables that differ from their runs' files (python experiments/"
+                     "summarize.py rewrites them):\n" + "\n".join(stale.values()))
+
+
+def test_results_readmes_and_the_readme_results_have_no_table_outside_a_summary_block():
+  unchecked = {str(p.relative_to(ROOT)): doc_tables.unchecked_tables(p.read_text())
+               for p in _results_readmes()}
+  readme = (ROOT / "README.md").read_text()
+  results = readme[readme.index("## Results"):]
+  results = results[:results.index("\n## ", 1)]
+  unchecked["README.md, Results"] = doc_tables.unchecked_tables(results)
+  unchecked = {p: lines for p, lines in unchecked.items() if lines}
+  assert not unchecked, f"table rows no summary block checks (file: line numbers): {unchecked}"
+
+
+# ---------------------------------------------------------------------------------------
 # A hand-made run directory: 2 k x 2 seeds, 3 evaluations
 #
 # normalised scores per run at 100, 200, 300 env steps (the last is eval.json's):
