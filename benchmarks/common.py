@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import datetime
 import json
 import platform
@@ -32,33 +31,6 @@ def compile_timed(fn, *args):
   start = time.perf_counter()
   compiled = jax.jit(fn).lower(*args).compile()
   return compiled, time.perf_counter() - start
-
-
-def tf32_round(x):
-  """``x`` with a float32's mantissa cut to TF32's 10 bits (other dtypes as they are)."""
-  if jnp.result_type(x) != jnp.float32:
-    return x
-  return jax.lax.reduce_precision(x, exponent_bits=8, mantissa_bits=10)
-
-
-@contextlib.contextmanager
-def tf32_inputs():
-  """While tracing, every matmul takes its float32 inputs rounded to TF32, as a GPU's
-  default precision may round them (a CPU stand-in: the accumulation stays float32). It
-  reaches jnp's dot, matmul and einsum and flax's Dense (``jax.lax.dot_general``); JAX's
-  caches are cleared on entry and exit, so functions traced before retrace under it."""
-  from jax._src.lax import lax as lax_internal
-  from jax._src.numpy import einsum as einsum_module
-  plain = lax_internal.dot_general
-  rounded = lambda a, b, *args, **kwargs: plain(tf32_round(a), tf32_round(b), *args, **kwargs)
-  defaults = einsum_module.einsum.__kwdefaults__  # einsum binds dot_general as a default
-  jax.clear_caches()
-  lax_internal.dot_general = jax.lax.dot_general = defaults["_dot_general"] = rounded
-  try:
-    yield
-  finally:
-    lax_internal.dot_general = jax.lax.dot_general = defaults["_dot_general"] = plain
-    jax.clear_caches()
 
 
 def shim_device_put_replicated() -> None:

@@ -78,26 +78,3 @@ def test_a_results_file_says_a_matmul_precision_the_user_set(tmp_path, monkeypat
     told = common.save_results("probe", "Probe", "| a |\n", {}, "python probe.py")
   assert ", matmul precision highest. jax" in told.read_text()
   assert json.loads(told.with_suffix(".json").read_text())["matmul_precision"] == "highest"
-
-
-def test_tf32_inputs_round_every_matmul_path_inside_the_context_only():
-  import common
-  import flax.linen as nn
-  import jax
-  import jax.numpy as jnp
-  a = jnp.asarray([[1.0 + 2.0 ** -12]])  # below TF32's 10-bit mantissa, within float32's
-  b = jnp.asarray([[1.0]])
-  params = {"params": {"kernel": b}}
-  jitted = jax.jit(lambda x, y: x @ y)  # traced before the context: it must retrace in it
-  paths = {"matmul": lambda: a @ b, "einsum": lambda: jnp.einsum("ij,jk->ik", a, b),
-           "dot": lambda: jnp.dot(a, b),
-           "dense": lambda: nn.Dense(1, use_bias=False).apply(params, a),
-           "jitted": lambda: jitted(a, b)}
-  values = lambda: {name: float(f()[0, 0]) for name, f in paths.items()}
-  exact = 1.0 + 2.0 ** -12
-  assert values() == dict.fromkeys(paths, exact)
-  with common.tf32_inputs():
-    inside = values()
-    ints = jnp.asarray([[3]]) @ jnp.asarray([[5]])
-  assert inside == dict.fromkeys(paths, 1.0) and ints.tolist() == [[15]]
-  assert values() == dict.fromkeys(paths, exact)
