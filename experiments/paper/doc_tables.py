@@ -27,7 +27,8 @@ LAYOUT and its options:
 
 * ``grid`` (the default): a row per source; first its ``cols=`` (facts about the program:
   ``SOURCE_STATS``), then a column per group (k, or method) holding ``cell=`` (a
-  ``GROUP_STATS`` name, default ``mean_low``). ``groups=k=0,k=10`` picks and orders groups.
+  ``GROUP_STATS`` name, default ``mean_low``; ``none``: no group columns). ``groups=k=0,k=10``
+  picks and orders groups.
 * ``transpose``: a row per group, a column per source, each cell ``cell=``.
 * ``groups``: a row per (source, group) with ``cols=`` (group stats, or source stats shown on
   a source's first row).
@@ -154,7 +155,7 @@ def _list(options: dict, name: str) -> list[str]:
 
 def _grid(sources, o, d) -> str:
   cols, cell = _list(o, "cols"), o.get("cell", "mean_low")
-  keys = _group_keys(sources, o.get("groups"))
+  keys = [] if cell == "none" else _group_keys(sources, o.get("groups"))
   header = [o.get("first", "run")] + [heading(c) for c in cols] + [label for _, label in keys]
   rows = []
   for s in sources:

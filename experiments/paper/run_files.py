@@ -307,6 +307,8 @@ def _tree_facts(run: dict | None, programs: set, groups: list[Group]) -> dict:
     return {}
   return {"chunks": (record.get("config") or {}).get("chunks"),
           "chunks_done": max(len(g.steps) for g in groups),
+          "device": record.get("device") or (run or {}).get("device"),
+          "commit": record.get("commit") or (run or {}).get("commit"),
           "steps_per_run": record.get("steps_per_run"),
           "train_s": record.get("train_wall_s"), "run_s": record.get("run_wall_s")}
 

@@ -212,6 +212,12 @@ def _precision(s: Source) -> str:
   return m[1] if m else "default"
 
 
+def _device(s: Source) -> str:
+  """The card's or CPU's short name: "1x NVIDIA H100 80GB HBM3 (gpu)" -> "H100"."""
+  text = re.sub(r"^\d+x |NVIDIA ", "", str(_fact(s, "device")))
+  return text.split(" (")[0].split()[0] if text.strip() else "-"
+
+
 def _wall(s: Source, which: int) -> str:
   job = s.facts.get("job")
   if job is None:
@@ -233,6 +239,7 @@ SOURCE_STATS: dict[str, Callable[[Source, str | None, int], str]] = {
         "policy_min_std") is not None else "-",
     "precision": lambda s, a, d: _precision(s),
     "commit": lambda s, a, d: str(_fact(s, "commit"))[:7],
+    "device": lambda s, a, d: _device(s),
     "train_s": lambda s, a, d: f"{_fact(s, 'train_s'):.0f}",
     "run_s": lambda s, a, d: f"{_fact(s, 'run_s'):.0f}",
 }
@@ -240,7 +247,8 @@ SOURCE_HEADINGS = {
     "chunks": "chunks (steps per run)", "steps": "steps per run", "wall": "process wall s",
     "exit": "exit", "loop_s": "loop s", "first_chunk_s": "first chunk s",
     "chunk_s": "later chunks s", "init": "policy starts from", "floor": "std floor",
-    "precision": "matmul precision", "commit": "commit", "train_s": "program wall s",
+    "precision": "matmul precision", "commit": "commit", "device": "device",
+    "train_s": "program wall s",
     "run_s": "run wall s",
 }
 
