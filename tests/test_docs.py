@@ -1,0 +1,42 @@
+"""The documents as references: each page of docs/ opens with what it is for, and
+docs/recipes.md's table of per-task defaults is recipes.IMITATION, the code it describes (a
+recipe changed without its row, or the reverse, fails here)."""
+
+from cgail_jax import envs, recipes
+
+from conftest import ROOT
+
+
+def documented_rows() -> dict[str, list[str]]:
+  text = (ROOT / "docs" / "recipes.md").read_text()
+  section = text[text.index("## The defaults"):text.index("## Why")]
+  lines = [line for line in section.splitlines() if line.startswith("| ")]
+  header, *rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines]
+  assert header[0] == "task"
+  return {row[0]: row[1:] for row in rows}
+
+
+def expected_row(recipe: recipes.ImitationRecipe) -> list[str]:
+  bc = recipe.init_from_bc
+  return [f"BC ({bc:,} steps)" if bc else "scratch",
+          f"{recipe.hparams.ppo.learning_rate:g}",
+          f"{recipe.ppo.policy_min_std:g}",
+          "running" if recipe.ppo.normalize_observations else "BC's, kept",
+          f"{recipe.total_steps:,}",
+          recipe.matmul_precision or "JAX's default"]
+
+
+def test_the_defaults_table_is_the_recipes_of_every_paper_task():
+  rows = documented_rows()
+  assert sorted(rows) == sorted(envs.PAPER_TASKS)
+  for task in envs.PAPER_TASKS:
+    assert rows[task] == expected_row(recipes.IMITATION[task]), task
+
+
+def test_every_page_of_docs_opens_with_what_it_is_for_and_recipes_fits_on_a_page():
+  pages = sorted((ROOT / "docs").glob("*.md"))
+  assert len(pages) >= 7
+  for page in pages:
+    lines = page.read_text().splitlines()
+    assert lines[0].startswith("# ") and lines[2].startswith("What this page is for"), page.name
+  assert len((ROOT / "docs" / "recipes.md").read_text().splitlines()) <= 150
