@@ -29,8 +29,8 @@ import tyro
 
 import common
 
-from cgail_jax import envs
-from cgail_jax.host import checkpoint, cli
+from cgail_jax import checkpoint, envs
+from cgail_jax.host import cli
 from paper import reproduce
 
 @dataclasses.dataclass

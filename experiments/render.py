@@ -21,10 +21,10 @@ from typing import Annotated
 import jax
 import tyro
 
-from cgail_jax import envs, render
+from cgail_jax import checkpoint, envs, render
 from cgail_jax.data import experts
 from cgail_jax.envs import solver as solver_lib
-from cgail_jax.host import checkpoint, cli, rundir
+from cgail_jax.host import cli, rundir
 from cgail_jax.host.config import DEFAULT_IN_DOC
 
 ALGO_NAMES = {"cgail": "C-GAIL", "gail": "GAIL", "airl": "AIRL", "bc": "BC", "dagger": "DAgger"}

@@ -8,7 +8,7 @@ import jax
 import numpy as np
 import pytest
 
-from cgail_jax.host import checkpoint
+from cgail_jax import checkpoint
 
 
 class Opaque:

@@ -11,6 +11,8 @@ from pathlib import Path
 
 import pytest
 
+import expert_vs_brax_table  # benchmarks/, on pytest's pythonpath
+
 from cgail_jax.host import cli
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -93,12 +95,12 @@ def test_brax_at_the_expert_steps_is_the_nearest_evaluation_only_once_reached(sc
   assert summary["brax_best"]["mean"] == 60.0 and summary["brax_last"]["steps"] == 2 * s
   tie = script.summarize(run, [point(0, 1.0), point(s - 5, 7.0), point(s + 5, 8.0)], expert)
   assert tie["brax_at_expert_steps"]["steps"] == s + 5
-  assert "against brax at the expert's step count" in script.difference_note(run, summary)
+  assert "against brax at the expert's step count" in expert_vs_brax_table.difference_note(run, summary)
   # a run that stopped before them: its best is not brax at the expert's budget
   short = script.summarize(run, curve[:2], expert)
   assert short["brax_at_expert_steps"] is None
   assert short["expert_minus_brax_best"] == 850.0
-  note = script.difference_note(run, short)
+  note = expert_vs_brax_table.difference_note(run, short)
   assert f"brax ran {s - 300:,} env steps, short of the expert's selected {s:,}" in note
 
 

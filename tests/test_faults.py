@@ -210,7 +210,7 @@ def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys):
 
 
 def test_a_full_disk_while_saving_keeps_the_last_checkpoint(tmp_path, monkeypatch, capsys):
-  from cgail_jax.host import checkpoint
+  from cgail_jax import checkpoint
   save = checkpoint.save_pytree
   saves = []
 

@@ -16,7 +16,7 @@ import pytest
 from cgail_jax import envs, evaluation, networks
 from cgail_jax.data import demos, experts
 from cgail_jax import recipes
-from cgail_jax.host import checkpoint
+from cgail_jax import checkpoint
 from cgail_jax import generator_control as gc
 from cgail_jax.baselines import BC, BCConfig, BCHParams
 from cgail_jax.envs.probe import PointMass

@@ -31,10 +31,9 @@ from typing import Sequence
 
 import numpy as np
 
-from cgail_jax import envs
+from cgail_jax import envs, provenance
 from cgail_jax.data.trajectories import (DemoError, ExpertBatch, ExpertData, Trajectories,
                                          checksum, sample)
-from cgail_jax.host import cli
 
 FORMAT_VERSION = 1
 MIN_RANDOM_EPISODES = 50
@@ -263,7 +262,7 @@ def _sidecar(t: Trajectories, meta: dict, where: Path) -> dict:
       raise DemoError(f"{where}: meta gives {key}={given!r} but the demos give {value!r}")
     out[key] = value
   if "git_commit" not in out:
-    commit = cli.git_commit()
+    commit = provenance.git_commit()
     out["git_commit"] = None if commit == "unknown" else commit
   out["created"] = datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
   out["format_version"] = FORMAT_VERSION
@@ -314,7 +313,7 @@ def save(path_npz: str | os.PathLike, trajectories: Trajectories, meta: dict,
   ``meta`` must hold ``task``, ``solver`` (a dict) and either ``random_returns`` (>= 50
   episodes) or ``random_return_mean``, ``random_return_std`` and ``num_random_episodes``;
   ``expert_return_mean``/``_std`` too when the demos have no rewards (else they are
-  computed, population std). ``git_commit`` defaults to ``cli.git_commit()`` (None if
+  computed, population std). ``git_commit`` defaults to ``provenance.git_commit()`` (None if
   unknown); other keys are kept. Arrays are stored as float32/bool/int64. The npz is
   replaced before the sidecar, so a crash in between shows as a checksum mismatch, never
   as wrong data. Returns the sidecar dict.

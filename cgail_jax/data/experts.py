@@ -16,8 +16,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from cgail_jax import envs, evaluation, networks
-from cgail_jax.host import checkpoint
+from cgail_jax import checkpoint, envs, evaluation, networks
 from cgail_jax.envs import solver as solver_lib
 from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo import PPOConfig

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import datetime
-import os
-import subprocess
 import sys
-from pathlib import Path
 from typing import Callable
 
-from cgail_jax import envs
-from cgail_jax.host import checkpoint, interrupts, rundir
+from cgail_jax import checkpoint, envs
+from cgail_jax.host import interrupts, rundir
+# The scripts' name for it; it lives below the host, where the data layer records it too.
+from cgail_jax.provenance import git_commit  # noqa: F401
 
 USER_ERRORS = (envs.UnknownTaskError, rundir.RunError, checkpoint.CheckpointError,
                FileExistsError, FileNotFoundError, ValueError)
@@ -60,25 +59,6 @@ def timestamp(seconds: float | None = None) -> str:
   moment = (datetime.datetime.now() if seconds is None
             else datetime.datetime.fromtimestamp(seconds))
   return moment.strftime("%Y%m%d-%H%M%S")
-
-
-def git_commit() -> str:
-  """The checkout's commit (with ``-dirty`` if it has changes), or ``unknown``.
-
-  The environment variable ``CGAIL_GIT_COMMIT``, when set, wins: a copy of the tree shipped
-  to a GPU machine has no ``.git`` or a stale one (seen there: a ``.git`` one session old).
-  """
-  root = Path(__file__).resolve().parents[2]
-  if os.environ.get("CGAIL_GIT_COMMIT"):
-    return os.environ["CGAIL_GIT_COMMIT"]
-  try:
-    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                          text=True, check=True).stdout.strip()
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                           cwd=root, capture_output=True, text=True).stdout.strip()
-    return head + ("-dirty" if dirty else "")
-  except (OSError, subprocess.CalledProcessError):
-    return "unknown"
 
 
 def device_description() -> str:

@@ -26,7 +26,8 @@ from typing import Any, Callable, Sequence
 import jax
 import numpy as np
 
-from cgail_jax.host import checkpoint, sharding
+from cgail_jax import checkpoint
+from cgail_jax.host import sharding
 
 CONFIG = "config.json"
 KEEP_CHECKPOINTS = 2

@@ -29,6 +29,10 @@ import numpy as np
 from jax.experimental import multihost_utils
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
+# Below the host, so that the data layer's files can be written from any process: the
+# host's code calls them sharding.is_main and sharding.to_host.
+from cgail_jax.processes import is_main, to_host  # noqa: F401
+
 AXIS = "runs"
 _joined = False  # whether this process has joined a multi-host run (``initialize``)
 
@@ -60,12 +64,6 @@ def initialize(coordinator_address: str | None, num_processes: int | None,
   _joined = True
 
 
-def is_main() -> bool:
-  """Whether this process writes files and prints results (process 0; the only one on a
-  single host)."""
-  return jax.process_index() == 0
-
-
 def sync(name: str) -> None:
   """Every process waits here for the others (a no-op on a single host)."""
   if jax.process_count() > 1:
@@ -77,21 +75,6 @@ def broadcast(value):
   if jax.process_count() == 1:
     return value
   return multihost_utils.broadcast_one_to_all(value)
-
-
-def to_host(tree):
-  """Every leaf as a numpy array holding its whole (global) value, on every process:
-  ``jax.device_get`` on one host; arrays spread over several hosts are all-gathered, which
-  every process must reach with the same tree."""
-  if jax.process_count() == 1:
-    return jax.device_get(tree)
-
-  def gather(x):
-    if isinstance(x, jax.Array) and not x.is_fully_addressable:
-      return np.asarray(multihost_utils.process_allgather(x, tiled=True))
-    return jax.device_get(x)
-
-  return jax.tree.map(gather, tree)
 
 
 def device_count(requested: int | None) -> int:

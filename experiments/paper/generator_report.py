@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cgail_jax import envs
-from cgail_jax.host import checkpoint, cli, runner
+from cgail_jax import checkpoint, envs
+from cgail_jax.host import cli, runner
 from cgail_jax.host.config import RunConfig
 from paper.report import last_part, oscillation  # the measure Table 1's report uses
 _RUN = RunConfig()

@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 from typing import Sequence
 
-from cgail_jax.host import checkpoint
+from cgail_jax import checkpoint
 from paper.task_tree import REFERENCE_KEYS, metrics_name
 
 PROVENANCE_KEYS = ("device", "date", "commit", "command")

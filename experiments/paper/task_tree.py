@@ -14,8 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
+from cgail_jax import checkpoint
 from cgail_jax.data import demos, scores
-from cgail_jax.host import build, checkpoint, cli, rundir
+from cgail_jax.host import build, cli, rundir
 from cgail_jax.host.config import RunConfig
 from paper import results_tree
 from paper.programs import Args, Method, Program, as_command, runs_dir

@@ -1,4 +1,5 @@
-"""Saving and restoring pytrees with orbax, and the small JSON files beside them."""
+"""Saving and restoring pytrees with orbax, and the small JSON files beside them: the run
+directory's checkpoints (``host.rundir``) and the experts (``data.experts``) alike."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from cgail_jax.host import sharding
+from cgail_jax import processes
 
 
 class CheckpointError(ValueError):
@@ -27,11 +28,11 @@ def save_pytree(path: str | os.PathLike, tree: Any) -> None:
   restore. ``structure.txt`` records the tree's structure so a mismatch reads clearly.
 
   On several hosts every process must call it (the leaves are gathered from all of them,
-  ``sharding.to_host``); process 0 alone writes.
+  ``processes.to_host``); process 0 alone writes.
   """
   path = Path(path).absolute()
-  leaves, treedef = jax.tree.flatten(sharding.to_host(tree))
-  if not sharding.is_main():
+  leaves, treedef = jax.tree.flatten(processes.to_host(tree))
+  if not processes.is_main():
     return
   payload = {f"{i:05d}": np.asarray(x) for i, x in enumerate(leaves) if np.size(x) > 0}
   checkpointer = ocp.StandardCheckpointer(**_this_process_only())
