@@ -17,6 +17,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from cgail_jax import dynamics as dy
+from cgail_jax.dynamics_trajectories import Trajectory
 
 _KIND_MARKERS = {"stable node": "o", "saddle": "X", "stable focus": "o", "centre": "s"}
 
@@ -103,8 +104,9 @@ def stability_map(fig: Figure, axes, ks: np.ndarray, alphas: np.ndarray,
   axes[1].set(xlabel="k", ylabel="alpha", title="largest real part at z* over E in (0, 1]")
 
 
-def distance_plot(ax, traj: dy.Trajectory, ks: Sequence[float], title: str = ""):
-  """|z(t) - z*| on a log scale, one colour per gain k. traj from `dy.simulate`, batch [K, B]."""
+def distance_plot(ax, traj: Trajectory, ks: Sequence[float], title: str = ""):
+  """|z(t) - z*| on a log scale, one colour per gain k. traj from
+  `dynamics_trajectories.simulate`, batch [K, B]."""
   ts, dist = np.asarray(traj.ts), np.asarray(traj.distance)
   colors = [f"C{i}" for i in range(len(ks))]
   for k, color, per_k in zip(ks, colors, dist):

@@ -24,6 +24,7 @@ import tyro
 
 
 from cgail_jax import dynamics as dy
+from cgail_jax import dynamics_trajectories as trajectories
 from cgail_jax import dynamics_plots as plots
 
 OUTPUTS = ("phase_gail.png", "phase_d_controlled.png", "phase_controlled.png",
@@ -150,14 +151,14 @@ def main(cfg: Config) -> list[pathlib.Path]:
   return paths
 
 
-def _phase_portraits(cfg: Config, p: dy.Params) -> dict[str, dy.Trajectory]:
+def _phase_portraits(cfg: Config, p: dy.Params) -> dict[str, trajectories.Trajectory]:
   """Integrates each system from cfg.starts for every k and writes phase_<system>.png."""
   ks, starts = jnp.asarray(cfg.ks), jnp.asarray(cfg.starts)
   trajs = {}
   for name, field in dy.SYSTEMS.items():
     # Plain GAIL has no k: integrate and draw it once.
     sys_ks = ks[:1] if name == "gail" else ks
-    trajs[name] = dy.simulate(field, starts, sys_ks, p, cfg.t1, n_save=cfg.n_save,
+    trajs[name] = trajectories.simulate(field, starts, sys_ks, p, cfg.t1, n_save=cfg.n_save,
                               rtol=1e-8, atol=1e-10)
     fig, axes = plots.new_figure(len(sys_ks))
     for ax, k, zs in zip(axes, sys_ks, np.asarray(trajs[name].zs)):

@@ -157,7 +157,7 @@ def test_a_results_tree_task_and_its_program(tmp_path):
       "expert_return_std": 1.0}))
   (task / "run.json").write_text(json.dumps({"programs": {"bc": {
       "config": {"chunks": 2}, "steps_per_run": 400, "train_wall_s": 12.4,
-      "run_wall_s": 15.6}}}))
+      "run_wall_s": 15.6, "device": "1x NVIDIA H100 80GB HBM3 (gpu)"}}}))
   (task / "bc").mkdir()
   (task / "bc" / "eval.json").write_text(json.dumps({
       "method": "bc", "label": "BC", "seeds": [0, 1], "returns": [100.0, 150.0],
@@ -169,6 +169,21 @@ def test_a_results_tree_task_and_its_program(tmp_path):
   # normalised: 100 / 200 = 0.5, 150 / 200 = 0.75; mean 0.625 (Python rounds it to 0.62)
   assert rows(table) == [["hopper", "2 of 2 (0.0004M)", "12", "16", "0.62 (0.50 0.75)"]]
   assert rows(render("curve digits=2\nhopper", tmp_path)) == [["BC", "0.20", "0.62"]]
+  assert rows(render("grid cols=device cell=none hopper", tmp_path)) == [["hopper", "H100"]]
+
+
+def test_a_generator_control_record(tmp_path):
+  (tmp_path / "hopper.json").write_text(json.dumps({
+      "steps_per_run": 2_000_000, "wall_s": 377.7, "commit": "b5d26a3", "runs": [
+          {"k": 1.0, "alpha": 0.0, "seed": 0, "final": 0.25},
+          {"k": 1.0, "alpha": -0.01, "seed": 0, "final": 0.5},
+          {"k": 1.0, "alpha": 0.0, "seed": 1, "final": 0.75}]}))
+  table = render("grid cols=steps,run_s,commit cell=mean_range digits=2 hopper.json", tmp_path)
+  assert table.splitlines()[0].endswith("| k = 1, alpha = 0 | k = 1, alpha = -0.01 |")
+  assert rows(table) == [["hopper.json", "2M", "378", "b5d26a3", "0.50 (0.25 to 0.75)",
+                          "0.50 (0.50 to 0.50)"]]
+  with pytest.raises(SummaryError, match="has no evaluations over training"):
+    render("groups cols=stays:0.5 hopper.json", tmp_path)
 
 
 def test_update_rewrites_only_the_tables_and_a_changed_file_makes_the_document_stale(tmp_path):
@@ -216,9 +231,9 @@ def test_job_lines_take_the_commands_own_time_when_it_is_given(tmp_path):
   job = tmp_path / "job.txt"
   job.write_text("# a comment: exit 9 at 9 s\nrun.py a: exit 0 at 530 s (started at 40 s: 490 s)\n"
                  "run.py b: exit 0 at 12 s\nrun.py b: exit 1 at 14 s\n")
-  assert run_files.job_seconds(job, "run.py a") == (490, 0)
+  assert doc_tables.job_seconds(job, "run.py a") == (490, 0)
   with pytest.raises(SummaryError, match="2 lines 'run.py b: exit"):
-    run_files.job_seconds(job, "run.py b")
+    doc_tables.job_seconds(job, "run.py b")
 
 
 def load_summarize():

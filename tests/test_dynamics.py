@@ -12,6 +12,7 @@ import pytest
 from scipy.optimize import brentq
 
 from cgail_jax import dynamics as dy
+from cgail_jax import dynamics_trajectories as dtraj
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 K_STAR = 3.3571470  # real root of k^2 (8 + k) = 128: where (c) starts to bind, for c = 1
@@ -161,7 +162,7 @@ P = dy.Params(c=1.0, E=0.5, lam=0.5, k=0.0, alpha=-2.0)
 @pytest.fixture(scope="module")
 def trajectories():
   with jax.enable_x64(True):
-    return dy.simulate(dy.controlled_field, jnp.asarray(STARTS), jnp.asarray(KS), P, 20.0,
+    return dtraj.simulate(dy.controlled_field, jnp.asarray(STARTS), jnp.asarray(KS), P, 20.0,
                n_save=201, rtol=1e-10, atol=1e-12)
 
 

@@ -55,6 +55,11 @@ from paper.run_files import Group, Source, SummaryError
 from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, source_stat,
                                steps_text)
 
+# benchmarks/recipe_job.sh's job.txt: "<what>: exit <rc> at <s> s", from the command's start;
+# a hand-written line may add "(started at <s0> s: <took> s)".
+_JOB_LINE = re.compile(r"^(?P<what>.+?): exit (?P<rc>\d+) at (?P<at>\d+) s"
+                       r"(?: \(started at \d+ s: (?P<took>\d+) s\))?$")
+
 LAYOUTS = ("grid", "transpose", "groups", "curve")
 BLOCK = re.compile(r"<!-- summary\b(?P<spec>.*?)-->\n(?P<body>.*?)<!-- /summary -->", re.S)
 TABLE_OPTIONS = {"cols", "cell", "groups", "digits", "score", "first", "evals", "rows", "in"}
@@ -117,9 +122,24 @@ def load_sources(spec: Spec, folder: Path) -> list[Source]:
         if not source.facts.get("task"):
           raise SummaryError(f"source {path}: job=FILE:WHAT (its task is not recorded)")
         what = f"run.py {source.facts['task']}"
-      source.facts["job"] = run_files.job_seconds(folder / file, what)
+      source.facts["job"] = job_seconds(folder / file, what)
     out.append(source)
   return out
+
+
+def job_seconds(path: Path, what: str) -> tuple[int, int]:
+  """(seconds, exit status) of the line ``what: exit RC at S s`` of a job file; S is the
+  time from the job's start unless the line says how long the command itself took."""
+  if not path.is_file():
+    raise SummaryError(f"{path}: missing")
+  found = []
+  for line in path.read_text().splitlines():
+    m = _JOB_LINE.match(line.strip())
+    if m and m["what"] == what:
+      found.append((int(m["took"] or m["at"]), int(m["rc"])))
+  if len(found) != 1:
+    raise SummaryError(f"{path}: {len(found)} lines '{what}: exit ...', need exactly one")
+  return found[0]
 
 
 def _md(header: list[str], rows: list[list[str]]) -> str:

@@ -29,14 +29,12 @@ from typing import NamedTuple
 import numpy as np
 
 from paper import results_tree
+from paper.stats import seed_curves
 
 SCORE = "eval/normalized_score"
 CLOCK = "time/wall_s"
 _LABEL = re.compile(r"^(?P<name>[^\[]+)\[(?P<label>[^\]]+)\]$")
-# benchmarks/recipe_job.sh's job.txt: "<what>: exit <rc> at <s> s", from the command's start;
-# a hand-written line may add "(started at <s0> s: <took> s)".
-_JOB_LINE = re.compile(r"^(?P<what>.+?): exit (?P<rc>\d+) at (?P<at>\d+) s"
-                       r"(?: \(started at \d+ s: (?P<took>\d+) s\))?$")
+
 
 
 class SummaryError(ValueError):
@@ -281,8 +279,8 @@ def load_task_dir(path: Path, label: str, seeds: set[int] | None,
     steps = np.zeros(0, np.int64)
     curves = np.zeros((int(keep.sum()), 0))
     if m.curves is not None:
-      rows = [(s, np.array(st), results_tree.normalize(task.reference, np.array(r)))
-              for s, st, r in _seed_rows(m.curves)]
+      rows = [(int(s), st, norm) for s, (st, _, norm) in
+              zip(np.unique(m.curves.seed), seed_curves(m.curves, task.reference))]
       steps = np.array(sorted(set.intersection(*(set(st.tolist()) for _, st, _ in rows))),
                        np.int64)
       by_seed = {s: dict(zip(st.tolist(), n.tolist())) for s, st, n in rows}
@@ -313,13 +311,6 @@ def _tree_facts(run: dict | None, programs: set, groups: list[Group]) -> dict:
           "train_s": record.get("train_wall_s"), "run_s": record.get("run_wall_s")}
 
 
-def _seed_rows(curves: results_tree.Curves):
-  for s in np.unique(curves.seed):
-    rows = np.flatnonzero(curves.seed == s)
-    rows = rows[np.argsort(curves.env_steps[rows])]
-    yield int(s), curves.env_steps[rows], curves.returns[rows]
-
-
 def load(path: Path, label: str | None = None, seeds: set[int] | None = None,
          score: str = "final", program: str | None = None) -> Source:
   """The source at ``path`` (a run directory, a results-tree task directory or a metrics
@@ -342,18 +333,3 @@ def load(path: Path, label: str | None = None, seeds: set[int] | None = None,
     return load_task_dir(path, label, seeds, program)
   raise SummaryError(f"{path}: not a run directory (eval.json), a results-tree task "
                      "(reference.json), a metrics.csv or a report's .json")
-
-
-def job_seconds(path: Path, what: str) -> tuple[int, int]:
-  """(seconds, exit status) of the line ``what: exit RC at S s`` of a job file; S is the
-  time from the job's start unless the line says how long the command itself took."""
-  if not path.is_file():
-    raise SummaryError(f"{path}: missing")
-  found = []
-  for line in path.read_text().splitlines():
-    m = _JOB_LINE.match(line.strip())
-    if m and m["what"] == what:
-      found.append((int(m["took"] or m["at"]), int(m["rc"])))
-  if len(found) != 1:
-    raise SummaryError(f"{path}: {len(found)} lines '{what}: exit ...', need exactly one")
-  return found[0]
