@@ -269,3 +269,66 @@ def test_without_datasets_the_error_names_the_extra(tmp_path, monkeypatch):
                               'pip install -e ".[imitation]"')
   assert isinstance(info.value, ImportError) and isinstance(info.value, demos.DemoError)
   imitation_io.export_imitation(t, tmp_path / "legacy.npz")  # the npz needs no extra
+
+
+def rollout_like_imitation(task, lengths, seed=0):
+  """Trajectories as imitation 1.0.1's ``rollout.generate_trajectories`` leaves them: every
+  done flagged ``terminal``, the time limit's too."""
+  spec = demos.envs.TASKS[task]
+  rng = np.random.default_rng(seed)
+  obs = [rng.normal(size=(n + 1, spec.observation_size)) for n in lengths]
+  acts = [rng.uniform(-1, 1, size=(n, spec.action_size)) for n in lengths]
+  return demos.Trajectories.from_episodes(obs, acts, None, [True] * len(lengths))
+
+
+@pytest.mark.parametrize("fmt", ["datasets", "npz"])
+def test_time_limit_dones_of_imitation_rollouts_import_as_truncations(tmp_path, fmt):
+  # Hopper terminates: the 400-step episode fell, the two of 1000 steps met the time limit.
+  # Swimmer never terminates, so even its 600-step episode (a shorter limit) was truncated.
+  cases = {"hopper": ((1000, 400, 1000), [False, True, False], "2 of 3", "at the time limit"),
+           "swimmer": ((1000, 600), [False, False], "2 of 2", "swimmer never terminates")}
+  for task, (lengths, want, count, why) in cases.items():
+    t = rollout_like_imitation(task, lengths)
+    path = imitation_io.export_imitation(t, tmp_path / f"{task}.{fmt}", fmt=fmt)
+    with pytest.warns(UserWarning, match=f"{count} trajectories flagged terminal taken as "
+                                         f"time-limit truncations \\(.*{why}"):
+      back = imitation_io.import_imitation(path, task)
+    assert back.terminal.tolist() == want
+    assert imitation_io.import_imitation(path, task, time_limit=None).terminal.all()
+    demos.save(tmp_path / "demos" / f"{task}.npz", back,
+               make_meta(task, expert_return_mean=1.0, expert_return_std=0.0))
+    done = np.asarray(demos.load(task, data_dir=tmp_path).done)
+    assert done.sum() == sum(want)  # a done only on a real termination's last transition
+  # a 500-step limit on Hopper: its 400-step fall stays a termination
+  t = rollout_like_imitation("hopper", (500, 400))
+  path = imitation_io.export_imitation(t, tmp_path / "h500", fmt="datasets")
+  with pytest.warns(UserWarning, match="1 of 2 .* at the time limit, 500 steps"):
+    assert imitation_io.import_imitation(path, "hopper", time_limit=500).terminal.tolist() == [
+        False, True]
+
+
+def test_flags_that_need_no_change_import_without_a_warning(tmp_path, recwarn):
+  t = make_trajectories()[0]  # Hopper, 7, 3, 5 steps: only the 3-step one terminal
+  path = imitation_io.export_imitation(t, tmp_path / "set")
+  assert imitation_io.import_imitation(path, TASK).terminal.tolist() == list(TERMINAL)
+  assert not [w for w in recwarn if issubclass(w.category, UserWarning)]
+
+
+def test_a_torch_file_is_named_as_one(tmp_path):
+  """torch.save's zip (``<name>/data.pkl``, ``<name>/version``, ``<name>/data/0``), whatever
+  its suffix, and a .pt of torch's older bare pickle: one line that names PyTorch, before
+  any pickle is opened."""
+  import zipfile
+  paths = [tmp_path / "policy.pt", tmp_path / "weights.npz", tmp_path / "old.pth"]
+  for path in paths[:2]:
+    with zipfile.ZipFile(path, "w") as z:
+      for name, data in (("data.pkl", b"\x80\x02}q\x00."), ("version", b"3\n"),
+                         ("data/0", b"\x00" * 8)):
+        z.writestr(f"{path.stem}/{name}", data)
+  paths[2].write_bytes(b"\x80\x02\x8a\nl\xfc\x9cF\xf9 j\xa8P\x19.")
+  for path in paths:
+    for fmt in (None, "npz"):
+      with pytest.raises(demos.DemoError) as info:
+        imitation_io.import_imitation(path, TASK, fmt=fmt)
+      assert one_line(info) == (f"{path}: a PyTorch file (torch.save), not trajectories; "
+                                f"{imitation_io._ACCEPTED}")

@@ -20,6 +20,7 @@ Without ``fmt``, an import reads a directory as datasets and a ``.npz`` (or any 
 as npz; an export writes npz to a path ending in ``.npz`` (not an existing directory) and a
 datasets directory otherwise, its list features spelt as datasets < 4 spelt them, which
 every version reads. ``infos`` are never decoded: jsonpickle, like pickle, can run code.
+An import keeps ``terminal`` for real terminations only (``import_imitation``).
 """
 
 from __future__ import annotations
@@ -28,10 +29,13 @@ import json
 import os
 import secrets
 import shutil
+import warnings
+import zipfile
 from pathlib import Path
 
 import numpy as np
 
+from cgail_jax import envs
 from cgail_jax.data import demos
 from cgail_jax.data.demos import DemoError, Trajectories
 
@@ -88,6 +92,20 @@ def _describe_file(path: Path, head: bytes) -> str:
   return f"a file of another format (suffix {path.suffix or 'none'!r}, starts {head!r})"
 
 
+def _refuse_torch(path: Path, head: bytes) -> None:
+  """A DemoError for a PyTorch file: ``torch.save`` writes a zip holding ``<name>/data.pkl``
+  (a pickle, never opened here), or before torch 1.6 a bare pickle, named .pt or .pth."""
+  torch = path.suffix in (".pt", ".pth")
+  if not torch and head.startswith(b"PK\x03\x04"):
+    try:
+      with zipfile.ZipFile(path) as z:
+        torch = any(n.rpartition("/")[2] == "data.pkl" for n in z.namelist())
+    except (zipfile.BadZipFile, OSError):
+      pass  # the npz reader names what is wrong with it
+  if torch:
+    raise DemoError(f"{path}: a PyTorch file (torch.save), not trajectories; {_ACCEPTED}")
+
+
 def _detect(path: Path) -> str:
   """The format of an existing ``path``, or a DemoError saying what it is instead."""
   if path.is_dir():
@@ -96,6 +114,7 @@ def _detect(path: Path) -> str:
     raise DemoError(f"{path}: no such demo file or directory")
   with open(path, "rb") as f:
     head = f.read(8)
+  _refuse_torch(path, head)
   if path.suffix == ".npz" or head.startswith(b"PK\x03\x04"):
     return "npz"  # a broken .npz gets the npz reader's own message
   raise DemoError(f"{path}: {_describe_file(path, head)}; {_ACCEPTED}")
@@ -178,20 +197,47 @@ def _read_datasets(path: Path) -> Trajectories:
 def _read_npz(path: Path) -> Trajectories:
   if path.is_dir():
     raise DemoError(f"{path}: a directory, not an npz file; {_ACCEPTED}")
+  if path.is_file():
+    with open(path, "rb") as f:
+      _refuse_torch(path, f.read(8))
   arrays = demos._open_npz(path)
   if "terminal" in arrays and arrays["terminal"].dtype.kind not in "bui":
     raise DemoError(f"{path}: terminal is {arrays['terminal'].dtype}, expected bool")
   return demos._trajectories_from(arrays, path)
 
 
-def import_imitation(path: str | os.PathLike, task: str, *, fmt: str | None = None
-                     ) -> Trajectories:
+def _time_limit_terminals(t: Trajectories, task: str, time_limit: int | None,
+                          where: Path) -> Trajectories:
+  """``t`` with the terminal flags of time-limit truncations cleared, and a warning that
+  says how many. imitation's rollouts (``rollout.generate_trajectories``) flag every done
+  ``terminal``, the time limit's too: on a task that never terminates every flag is one;
+  elsewhere one on a trajectory of exactly ``time_limit`` steps is taken as the limit (a fall
+  on the last step reads the same)."""
+  if time_limit is None:
+    return t
+  spec = envs.task_spec(task)
+  truncated = t.terminal & (True if spec.never_terminates else t.lengths == time_limit)
+  n = int(truncated.sum())
+  if n:
+    why = (f"{task} never terminates" if spec.never_terminates
+           else f"they end at the time limit, {time_limit} steps")
+    warnings.warn(f"{where}: {n} of {len(t.lengths)} trajectories flagged terminal taken as "
+                  f"time-limit truncations ({why}; imitation flags every done terminal); "
+                  "time_limit=None keeps the flags", stacklevel=3)
+  return t._replace(terminal=t.terminal & ~truncated)
+
+
+def import_imitation(path: str | os.PathLike, task: str, *, fmt: str | None = None,
+                     time_limit: int | None = envs.EPISODE_LENGTH) -> Trajectories:
   """Reads trajectories that ``imitation`` saved (either format, see the module) for ``task``.
 
   ``rews`` may be absent: then ``Trajectories.rews`` is None, and ``demos.save`` needs the
   expert return statistics in ``meta``. Values are cast to float32 (obs [sum(T_i + 1),
   obs_size], acts [sum(T_i), act_size], rews [sum(T_i)]) and terminal to bool [n_traj];
-  shapes, lengths and finiteness are checked against the task.
+  shapes, lengths and finiteness are checked against the task. ``terminal`` is kept only for
+  real terminations: on a task that never terminates (``envs.TaskSpec.never_terminates``)
+  none is, and a trajectory of exactly ``time_limit`` steps is taken as truncated, with a
+  warning naming how many flags changed; ``time_limit=None`` keeps the file's flags.
   """
   spec = demos._spec(task)
   path = Path(path)
@@ -199,7 +245,7 @@ def import_imitation(path: str | os.PathLike, task: str, *, fmt: str | None = No
   t = _read_datasets(path) if fmt == "datasets" else _read_npz(path)
   t = demos._canonical(t)
   demos._check_trajectories(t, path, spec)
-  return t
+  return _time_limit_terminals(t, task, time_limit, path)
 
 
 def _respell_lists(features):

@@ -35,13 +35,14 @@ class TaskSpec:
   action_size: int
   mjx: bool = True  # False: a pure-JAX probe task, with no solver settings
   terminates: bool = False  # the episode ends when the agent falls (brax's healthy check)
+  never_terminates: bool = False  # nothing but the time limit ends an episode
 
 
 TASKS: dict[str, TaskSpec] = {
     "ant": TaskSpec(ant.Ant, 27, 8, terminates=True),
-    "halfcheetah": TaskSpec(half_cheetah.Halfcheetah, 17, 6),
+    "halfcheetah": TaskSpec(half_cheetah.Halfcheetah, 17, 6, never_terminates=True),
     "hopper": TaskSpec(hopper.Hopper, 11, 3, terminates=True),
-    "swimmer": TaskSpec(MJXSwimmer, 8, 2),
+    "swimmer": TaskSpec(MJXSwimmer, 8, 2, never_terminates=True),
     "walker2d": TaskSpec(walker2d.Walker2d, 17, 6, terminates=True),
     # Not a paper task: a probe whose optimal policy is known, so every command runs end
     # to end on a CPU in seconds (see probe.py).
