@@ -40,3 +40,10 @@ def test_every_page_of_docs_opens_with_what_it_is_for_and_recipes_fits_on_a_page
     lines = page.read_text().splitlines()
     assert lines[0].startswith("# ") and lines[2].startswith("What this page is for"), page.name
   assert len((ROOT / "docs" / "recipes.md").read_text().splitlines()) <= 150
+
+
+def test_the_readme_fits_150_lines_and_names_no_path_outside_the_repository():
+  import re
+  text = (ROOT / "README.md").read_text()
+  assert len(text.splitlines()) <= 150
+  assert not re.findall(r"(?:^|[\s`(])/(?:work|tmp|root|home|shared|mnt)\b", text)

@@ -36,10 +36,18 @@ LAYOUT and its options:
   default all), each cell ``cell=`` (default ``mean``) over the seeds at that evaluation;
   ``rows=evals`` turns it round, a row per evaluation.
 
-Every layout takes ``in=``, ``digits=`` (default 3), ``score=`` (``final``, ``start``: the BC warm
-start of ``start.json``, or ``last:NAME``: the per-run metrics.csv column NAME at its last
-row) and ``first=`` (the first column's heading). A stat's argument follows a colon:
-``stays:0.9``, ``min_mean:2.05M``.
+Every layout takes ``in=``, ``digits=`` (default 3), ``score=`` (``final``, ``start``: the BC
+warm start of ``start.json``, or ``last:NAME``: the per-run metrics.csv column NAME at its
+last row) and ``first=`` (the first column's heading). A stat's argument follows a colon:
+``stays:0.9``, ``min_mean:2.05M``. For example, the final scores of two run directories
+beside the document, with their chunks and the process wall time from recipe_job.sh's log::
+
+    <!-- summary grid cols=chunks,wall first=task
+    ant walker2d | job=job.txt
+    -->
+    <!-- /summary -->
+
+``python experiments/summarize.py DOC`` fills the table in; ``--check`` reports a stale one.
 """
 
 from __future__ import annotations
