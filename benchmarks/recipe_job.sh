@@ -5,15 +5,9 @@
 #   command) on each task of TASKS (default: halfcheetah), one after another, each alone on
 #   the card: its scores after every chunk and its wall time (five programs side by side
 #   slowed each other: benchmarks/results/shared_card_chunks-2026-12-21-NVIDIA_H200.md).
-# PLAN a: searches around the defaults, side by side: on Walker2d the generator's step, the
-#   discriminator's, a gradient penalty (0 or 10), and the penalty on 128 demos rolled out
-#   first from its expert; on Ant (its demos since 2026-12-21) the generator's step, and
-#   the discriminator's crossed with a policy delay (0 or 20 iterations).
-# PLAN m: what issue 42's grid costs beside C-GAIL/GAIL, and how often TF32 breaks HalfCheetah's
-#   warm start: reproduce.py's BC, DAgger and AIRL programs (5 seeds, the recipes' budgets) on
-#   each task of TASKS (default: hopper), one after another, each alone on the card; then what a
-#   chunk's evaluation costs against its training (benchmarks/chunk_vs_eval.py, Walker2d); then
-#   benchmarks/warm_start_precision.py on 32 HalfCheetah seeds.
+# PLAN m: what issue 42's grid costs beside C-GAIL/GAIL: reproduce.py's BC, DAgger and AIRL
+#   programs (5 seeds, the recipes' budgets) on each task of TASKS (default: hopper), one
+#   after another, each alone on the card.
 # PLAN s: from a fresh policy (no BC warm start, PPO's running input statistics), GAIL
 #   (k = 0) only, 2 seeds, side by side: on Ant and HalfCheetah brax's PPO choices (their
 #   experts'), on Walker2d the recipe's PPO with Hopper's std floor; 2048 envs x 10 steps
@@ -21,19 +15,19 @@
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tams]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|a|m|s]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tms]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
 mkdir -p "$out" || exit 2
 out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
-share=0.9  # of the card's memory a process takes; plan a runs six programs
-[ "$plan" = a ] && share=0.15
+share=0.9  # of the card's memory a process takes; plan s runs eight programs
 [ "$plan" = s ] && share=0.11
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
+touch "$out/.start"  # the search tables this job writes are the ones newer than this
 log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
 search() {  # task tag ppo static grid [recipe_search's other flags]; 256 envs a run
   local task=$1 tag=$2 ppo=$3 static=$4 grid=$5
@@ -51,7 +45,6 @@ default() {  # task [run.py's other flags]
     --max-seconds "$seconds" --out "$out/run_$task" "$@" > "$out/run_$task.log" 2>&1
   log "run.py $task" $?
 }
-gp="grad_penalty=0,10" ant_lr="learning_rate=3e-4,1e-4,3e-5" walker_lr="learning_rate=3e-5,1e-5"
 if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
 elif [ "$plan" = m ]; then
@@ -61,14 +54,6 @@ elif [ "$plan" = m ]; then
       > "$out/reproduce_$task.log" 2>&1
     log "reproduce.py $task airl bc dagger" $?
   done
-  timeout $((seconds + 30)) python benchmarks/chunk_vs_eval.py --env walker2d \
-    > "$out/chunk_vs_eval.log" 2>&1
-  log "chunk_vs_eval walker2d" $?
-  cp benchmarks/results/chunk_vs_eval_* "$out/" 2>/dev/null
-  timeout $((seconds + 30)) python benchmarks/warm_start_precision.py --env halfcheetah \
-    --seeds 32 > "$out/warm_start_precision.log" 2>&1
-  log "warm_start_precision halfcheetah" $?
-  cp benchmarks/results/warm_start_precision_* "$out/" 2>/dev/null
 elif [ "$plan" = s ]; then
   scratch="normalize_observations=true,matmul_precision=default"
   e2048="num_envs=2048,unroll_length=10,num_unrolls=1,$scratch"
@@ -85,19 +70,7 @@ elif [ "$plan" = s ]; then
   s walker2d floor_e256 recipe "$scratch,$floor" "learning_rate=3e-4" 10000000 10 &
   s walker2d floor_e2048 recipe "$e2048,$floor" "learning_rate=3e-4,1e-4" 20000000 16 &
   s walker2d floor_e2048_state recipe "$e2048,$floor,disc_input=state" "learning_rate=3e-4,1e-4" 20000000 16 &
-else
-  search ant lr recipe "" "$ant_lr" &
-  search ant dlr_delay recipe "" "disc_learning_rate=3e-4,1e-4;policy_delay=0,20" &
-  search walker2d lr recipe "" "$walker_lr" &
-  search walker2d dlr recipe "" "disc_learning_rate=3e-4,1e-4" &
-  search walker2d gp recipe gradient_penalty=true "$gp" &
-  (timeout 150 python experiments/make_demos.py --env walker2d --solver tuned --episodes 128 \
-     --out "$out/demos/walker2d_128.npz" > "$out/demos_walker2d_128.log" 2>&1
-   log "make_demos walker2d 128" $?
-   seconds=$((seconds - 150))  # the rollout's 150 s come out of this search's bound
-   search walker2d gp_demos128 recipe gradient_penalty=true "$gp" \
-     --demos "$out/demos/walker2d_128.npz") &
 fi
 wait
-cp benchmarks/results/recipe_search_* "$out/" 2>/dev/null
+find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;
 cat "$out/job.txt"
