@@ -12,11 +12,14 @@
 #   (k = 0) only, 2 seeds, side by side: on Ant and HalfCheetah brax's PPO choices (their
 #   experts'), on Walker2d the recipe's PPO with Hopper's std floor; 2048 envs x 10 steps
 #   (JaxIRL's iteration) against 256 x 20 x 4, and a state-only discriminator.
+# PLAN g: plan s's 2048-env programs with the discriminator's ingredients, side by side: a
+#   gradient penalty (weight 1 or 10), or running input statistics with a replay of past
+#   policy samples and a 128 x 128 network (imitation's and JaxIRL's kind).
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tms]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsg]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -25,6 +28,7 @@ out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
 share=0.9  # of the card's memory a process takes; plan s runs eight programs
 [ "$plan" = s ] && share=0.11
+[ "$plan" = g ] && share=0.14
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"  # the search tables this job writes are the ones newer than this
@@ -54,7 +58,7 @@ elif [ "$plan" = m ]; then
       > "$out/reproduce_$task.log" 2>&1
     log "reproduce.py $task airl bc dagger" $?
   done
-elif [ "$plan" = s ]; then
+else
   scratch="normalize_observations=true,matmul_precision=default"
   e2048="num_envs=2048,unroll_length=10,num_unrolls=1,$scratch"
   floor="policy_min_std=0.2"
@@ -62,6 +66,8 @@ elif [ "$plan" = s ]; then
     search "$1" "$2" "$3" "$4" "$5" --k 0 --init-from-bc 0 --total-steps "$6" --chunks "$7" \
       --eval-episodes 16
   }
+fi
+if [ "$plan" = s ]; then
   s ant brax_e2048 brax "$e2048" "learning_rate=3e-4;entropy_cost=1e-3,0" 40000000 16 &
   s ant brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4;entropy_cost=1e-3,0" 40000000 16 &
   s halfcheetah brax_e256 brax "$scratch" "learning_rate=3e-4" 10000000 10 &
@@ -70,6 +76,14 @@ elif [ "$plan" = s ]; then
   s walker2d floor_e256 recipe "$scratch,$floor" "learning_rate=3e-4" 10000000 10 &
   s walker2d floor_e2048 recipe "$e2048,$floor" "learning_rate=3e-4,1e-4" 20000000 16 &
   s walker2d floor_e2048_state recipe "$e2048,$floor,disc_input=state" "learning_rate=3e-4,1e-4" 20000000 16 &
+elif [ "$plan" = g ]; then
+  gp="gradient_penalty=true" small="disc_input_norm=running,replay_size=65536,disc_hidden=128x128"
+  s ant brax_e2048_gp brax "$e2048,$gp" "entropy_cost=1e-3;grad_penalty=1,10" 30000000 12 &
+  s ant brax_e2048_small brax "$e2048,$small" "entropy_cost=1e-3;disc_learning_rate=3e-4,1e-4" 30000000 12 &
+  s halfcheetah brax_e2048_gp brax "$e2048,$gp" "grad_penalty=1,10" 15000000 12 &
+  s halfcheetah brax_e2048_small brax "$e2048,$small" "disc_learning_rate=3e-4,1e-4" 15000000 12 &
+  s walker2d floor_e2048_gp recipe "$e2048,$floor,$gp" "grad_penalty=1,10" 15000000 12 &
+  s walker2d floor_e2048_small recipe "$e2048,$floor,$small" "disc_learning_rate=3e-4,1e-4" 15000000 12 &
 fi
 wait
 find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;

@@ -1,15 +1,16 @@
 """The documents as references: each page of docs/ opens with what it is for, and
-docs/recipes.md's table of per-task defaults is recipes.IMITATION, the code it describes (a
-recipe changed without its row, or the reverse, fails here)."""
+docs/recipes.md's tables of per-task defaults are recipes.IMITATION and recipes.WARM_START,
+the code they describe (a recipe changed without its row, or the reverse, fails here)."""
 
 from cgail_jax import envs, recipes
 
 from conftest import ROOT
 
 
-def documented_rows() -> dict[str, list[str]]:
+def documented_rows(heading: str, end: str) -> dict[str, list[str]]:
+  """The rows of the first table between two headings of docs/recipes.md, by task."""
   text = (ROOT / "docs" / "recipes.md").read_text()
-  section = text[text.index("## The defaults"):text.index("## Why")]
+  section = text[text.index(heading):text.index(end)]
   lines = [line for line in section.splitlines() if line.startswith("| ")]
   header, *rows = [[c.strip() for c in line.strip("|").split("|")] for line in lines]
   assert header[0] == "task"
@@ -17,20 +18,30 @@ def documented_rows() -> dict[str, list[str]]:
 
 
 def expected_row(recipe: recipes.ImitationRecipe) -> list[str]:
-  bc = recipe.init_from_bc
+  bc, ppo = recipe.init_from_bc, recipe.ppo
   return [f"BC ({bc:,} steps)" if bc else "scratch",
+          "brax's" if ppo.action_squash == "tanh" else "the expert's",
+          f"{ppo.num_envs} x {ppo.unroll_length} x {ppo.num_unrolls}",
           f"{recipe.hparams.ppo.learning_rate:g}",
-          f"{recipe.ppo.policy_min_std:g}",
-          "running" if recipe.ppo.normalize_observations else "BC's, kept",
+          f"{ppo.policy_min_std:g}",
+          "running" if ppo.normalize_observations else "BC's, kept",
+          recipe.adversarial.disc_input.replace("_", "-"),
           f"{recipe.total_steps:,}",
           recipe.matmul_precision or "JAX's default"]
 
 
 def test_the_defaults_table_is_the_recipes_of_every_paper_task():
-  rows = documented_rows()
+  rows = documented_rows("## The defaults", "### Warm-started")
   assert sorted(rows) == sorted(envs.PAPER_TASKS)
   for task in envs.PAPER_TASKS:
     assert rows[task] == expected_row(recipes.IMITATION[task]), task
+
+
+def test_the_warm_started_table_is_recipes_warm_start():
+  rows = documented_rows("### Warm-started", "## Why")
+  assert sorted(rows) == sorted(recipes.WARM_START)
+  for task, recipe in recipes.WARM_START.items():
+    assert rows[task] == expected_row(recipe), task
 
 
 def test_every_page_of_docs_opens_with_what_it_is_for_and_recipes_fits_on_a_page():

@@ -193,6 +193,7 @@ def test_a_record_from_before_the_warm_start_settings_reads_as_without_them():
     cfg = RunConfig(env=env, recipe=kind)
     old = json.loads(json.dumps(build.recipe_record(cfg), default=str))
     del old["hparams"]["ppo"]["policy_delay"], old["init_from_bc"], old["matmul_precision"]
+    del old["adversarial"]["disc_input"]
     assert build.recipe_changes(cfg, old) == changed
 
 

@@ -32,6 +32,8 @@ LAYOUT and its options:
 * ``transpose``: a row per group, a column per source, each cell ``cell=``.
 * ``groups``: a row per (source, group) with ``cols=`` (group stats, or source stats shown on
   a source's first row).
+* ``claims``: C-GAIL against GAIL on the same seeds, a row per k, from one run.py run
+  directory (``run_claims``; takes no options).
 * ``curve``: a row per (source, group), a column per evaluation (``evals=1,2,5``: 1-based,
   default all), each cell ``cell=`` (default ``mean``) over the seeds at that evaluation;
   ``rows=evals`` turns it round, a row per evaluation.
@@ -58,7 +60,7 @@ import shlex
 from pathlib import Path
 from typing import NamedTuple
 
-from paper import run_files
+from paper import run_claims, run_files
 from paper.run_files import Group, Source, SummaryError
 from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, source_stat,
                                steps_text)
@@ -68,7 +70,7 @@ from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, so
 _JOB_LINE = re.compile(r"^(?P<what>.+?): exit (?P<rc>\d+) at (?P<at>\d+) s"
                        r"(?: \(started at \d+ s: (?P<took>\d+) s\))?$")
 
-LAYOUTS = ("grid", "transpose", "groups", "curve")
+LAYOUTS = ("grid", "transpose", "groups", "curve", "claims")
 BLOCK = re.compile(r"<!-- summary\b(?P<spec>.*?)-->\n(?P<body>.*?)<!-- /summary -->", re.S)
 TABLE_OPTIONS = {"cols", "cell", "groups", "digits", "score", "first", "evals", "rows", "in"}
 SOURCE_OPTIONS = {"label", "seeds", "job", "program"}
@@ -259,12 +261,24 @@ def _curve(sources, o, d) -> str:
   return _md([o.get("first", "runs")] + [steps_text(steps[i]) for i in picked], rows)
 
 
+def _claims(spec: Spec, folder: Path) -> str:
+  """``run_claims.claims_table`` of the block's one run.py run directory."""
+  if len(spec.sources) != 1 or spec.sources[0][1] or spec.sources[0][0].count(" "):
+    raise SummaryError("claims: one run directory, without options")
+  try:
+    return run_claims.claims_table(run_claims.load_program(folder / spec.sources[0][0])) + "\n"
+  except (ValueError, OSError) as e:
+    raise SummaryError(f"claims: {e}") from None
+
+
 def render(spec: Spec, folder: Path) -> str:
   """The table a block specifies, computed from its sources' files under ``folder``."""
   try:
     digits = int(spec.options.get("digits", "3"))
   except ValueError:
     raise SummaryError(f"digits={spec.options['digits']!r}: a whole number") from None
+  if spec.layout == "claims":
+    return _claims(spec, folder)
   sources = load_sources(spec, folder)
   layout = {"grid": _grid, "transpose": _transpose, "groups": _groups, "curve": _curve}
   return layout[spec.layout](sources, spec.options, digits)
