@@ -9,9 +9,10 @@
 #   programs (5 seeds, the recipes' budgets) on each task of TASKS (default: hopper), one
 #   after another, each alone on the card.
 # PLAN s: from a fresh policy (no BC warm start, PPO's running input statistics), GAIL
-#   (k = 0) only, 2 seeds, side by side: on Ant and HalfCheetah brax's PPO choices (their
-#   experts'), on Walker2d the recipe's PPO with Hopper's std floor; 2048 envs x 10 steps
-#   (JaxIRL's iteration) against 256 x 20 x 4, and a state-only discriminator.
+#   (k = 0) only, 2 seeds, seven programs side by side: on Ant and HalfCheetah brax's PPO
+#   choices (their experts'), on Walker2d the recipe's PPO with Hopper's std floor; 2048
+#   envs x 10 steps (JaxIRL's iteration; HalfCheetah also 256 x 20 x 4, its expert's), and
+#   a state-only discriminator.
 # PLAN g: plan s's 2048-env programs with the discriminator's ingredients, side by side: a
 #   gradient penalty (weight 1 or 10), or running input statistics with a replay of past
 #   policy samples and a 128 x 128 network (imitation's and JaxIRL's kind).
@@ -26,8 +27,8 @@ seconds=$1 out=$2 plan=${3:-t}
 mkdir -p "$out" || exit 2
 out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
-share=0.9  # of the card's memory a process takes; plan s runs eight programs
-[ "$plan" = s ] && share=0.11
+share=0.9  # of the card's memory a process takes; plan s runs seven programs
+[ "$plan" = s ] && share=0.12
 [ "$plan" = g ] && share=0.14
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
@@ -68,14 +69,13 @@ else
   }
 fi
 if [ "$plan" = s ]; then
-  s ant brax_e2048 brax "$e2048" "learning_rate=3e-4;entropy_cost=1e-3,0" 40000000 16 &
-  s ant brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4;entropy_cost=1e-3,0" 40000000 16 &
-  s halfcheetah brax_e256 brax "$scratch" "learning_rate=3e-4" 10000000 10 &
-  s halfcheetah brax_e2048 brax "$e2048" "learning_rate=3e-4,1e-4" 20000000 16 &
-  s halfcheetah brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4" 20000000 16 &
-  s walker2d floor_e256 recipe "$scratch,$floor" "learning_rate=3e-4" 10000000 10 &
-  s walker2d floor_e2048 recipe "$e2048,$floor" "learning_rate=3e-4,1e-4" 20000000 16 &
-  s walker2d floor_e2048_state recipe "$e2048,$floor,disc_input=state" "learning_rate=3e-4,1e-4" 20000000 16 &
+  s ant brax_e2048 brax "$e2048" "learning_rate=3e-4;entropy_cost=1e-3,0" 20000000 10 &
+  s ant brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4;entropy_cost=1e-3,0" 20000000 10 &
+  s halfcheetah brax_e256 brax "$scratch" "learning_rate=3e-4" 5000000 8 &
+  s halfcheetah brax_e2048 brax "$e2048" "learning_rate=3e-4,1e-4" 10000000 10 &
+  s halfcheetah brax_e2048_state brax "$e2048,disc_input=state" "learning_rate=3e-4" 10000000 10 &
+  s walker2d floor_e2048 recipe "$e2048,$floor" "learning_rate=3e-4,1e-4" 10000000 10 &
+  s walker2d floor_e2048_state recipe "$e2048,$floor,disc_input=state" "learning_rate=3e-4,1e-4" 10000000 10 &
 elif [ "$plan" = g ]; then
   gp="gradient_penalty=true" small="disc_input_norm=running,replay_size=65536,disc_hidden=128x128"
   s ant brax_e2048_gp brax "$e2048,$gp" "entropy_cost=1e-3;grad_penalty=1,10" 30000000 12 &
