@@ -20,7 +20,6 @@ Every problem raises ``SummaryError`` with one line naming the file.
 from __future__ import annotations
 
 import csv
-import json
 import math
 import re
 from pathlib import Path
@@ -60,15 +59,10 @@ class Source(NamedTuple):
 
 
 def _json(path: Path) -> dict:
-  if not path.is_file():
-    raise SummaryError(f"{path}: missing")
   try:
-    data = json.loads(path.read_text())
-  except (json.JSONDecodeError, UnicodeDecodeError) as e:
-    raise SummaryError(f"{path}: not valid JSON ({e})") from None
-  if not isinstance(data, dict):
-    raise SummaryError(f"{path}: expected a JSON object")
-  return data
+    return results_tree._read_json(path)  # the same checks, the summary's error
+  except (FileNotFoundError, ValueError) as e:
+    raise SummaryError(str(e)) from None
 
 
 def parse_label(label: str) -> dict[str, str]:

@@ -87,11 +87,16 @@ def _stays(g: Group, arg, d) -> str:
   return steps_text(g.steps[below[-1] + 1 if below.size else 0])
 
 
-def _min_mean(g: Group, arg, d) -> str:
+def _extreme_mean(g: Group, arg, d, pick) -> str:
+  """The seed mean's ``pick`` (np.argmin or np.argmax) over the evaluations ``arg`` keeps."""
   keep = _from(g, arg)
   means = _curves(g).mean(0)[keep]
-  i = int(np.argmin(means))
+  i = int(pick(means))
   return f"{num(means[i], d)} at {steps_text(g.steps[keep][i])}"
+
+
+def _min_mean(g: Group, arg, d) -> str:
+  return _extreme_mean(g, arg, d, np.argmin)
 
 
 def _min_run(g: Group, arg, d) -> str:
@@ -102,10 +107,7 @@ def _min_run(g: Group, arg, d) -> str:
 
 
 def _peak(g: Group, arg, d) -> str:
-  keep = _from(g, arg)
-  means = _curves(g).mean(0)[keep]
-  i = int(np.argmax(means))
-  return f"{num(means[i], d)} at {steps_text(g.steps[keep][i])}"
+  return _extreme_mean(g, arg, d, np.argmax)
 
 
 def _means(g: Group, arg, d) -> str:
