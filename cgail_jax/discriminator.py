@@ -128,7 +128,7 @@ class Discriminator:
   """A GAIL or AIRL discriminator. Static; its parameters live in the training state.
 
   Observations are normalised with ``obs_stats`` (the demonstrations' fixed statistics, or
-  running ones over both batches), actions with ``act_stats`` where given. ``inputs``
+  running ones over both batches), actions with ``act_stats`` where given. ``input_kind``
   "state" drops the action: D(s) (AIRL: g(s)), so the policy's action noise, which
   deterministic demos lack, is not what tells the two batches apart.
   """

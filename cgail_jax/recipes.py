@@ -152,11 +152,10 @@ IMITATION: dict[str, ImitationRecipe] = {
     "walker2d": _from_expert("walker2d", 10_000_000),
 }
 
-# The warm-started recipes (run.py's defaults from 2026-12-21 to 2026-12-24, `--recipe
-# warm`): the policy starts as BC's (100,000 steps, BC's recipe) and PPO keeps BC's input
-# statistics, whose drift undid the warm start; Ant's and Walker2d's held over seeds only
-# at a tenth of the expert's step. HalfCheetah's runs at full float32: under the GPU's
-# default (TF32) one seed's warm start failed. Budget 5e6 on HalfCheetah, to fit one
+# The warm-started recipes (`--recipe warm`): the policy starts as BC's (100,000 steps,
+# BC's recipe) and PPO keeps BC's input statistics, whose drift undid the warm start; Ant's
+# and Walker2d's held over seeds only at a tenth of the expert's step. HalfCheetah's runs
+# at full float32 (under TF32 one seed's warm start failed) for 5e6 steps, to fit one
 # 10-minute GPU job (docs/recipes.md).
 WARM_START: dict[str, ImitationRecipe] = {
     "ant": _from_expert("ant", 10_000_000, init_from_bc=100_000,

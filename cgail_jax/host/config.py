@@ -185,7 +185,8 @@ class RunConfig:
     if self.recipe != "scratch":
       if self.algo in ("bc", "dagger"):
         raise ValueError(f"--recipe {self.recipe}: {self.algo} has no adversarial recipe")
-      recipes.imitation(self.env, self.recipe)  # a task without one: its own line
+      if self.env in recipes.IMITATION:  # an unknown task gets its own line elsewhere
+        recipes.imitation(self.env, self.recipe)  # a task without a warm one: this line
     ks = self.ks()
     if self.algo == "gail" and any(v != 0 for v in ks):
       raise ValueError("--algo gail is k = 0; use --algo cgail for k > 0")
