@@ -16,18 +16,14 @@ final normalised score), ``metrics.csv`` (``eval/normalized_score[k=K,seed=S]`` 
 
 from __future__ import annotations
 
-import csv
-import json
-import re
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
+from paper import run_files
 from paper.stats import (BOOTSTRAP_REPS, BOOTSTRAP_SEED, CI_SIZE, THRESHOLD,
                          first_sustained_crossing)
-
-_COLUMN = re.compile(r"^eval/normalized_score\[k=([^,\]]+),seed=(\d+)\]$")
 
 
 class KCurves(NamedTuple):
@@ -41,40 +37,27 @@ class KCurves(NamedTuple):
 
 
 def load_program(run_dir: Path) -> dict[float, KCurves]:
-  """Every k of a run directory, in k order. Raises ValueError naming the file and what is
-  missing from it."""
+  """Every k of a run directory (``run_files.load_run_dir``'s groups; runs with a generator
+  controller, whose labels carry alpha, are not C-GAIL against GAIL and are left out), in k
+  order. Raises ValueError naming the file and what is missing from it."""
   run_dir = Path(run_dir)
-  path = run_dir / "metrics.csv"
-  try:
-    with path.open(newline="") as f:
-      rows = list(csv.DictReader(f))
-  except OSError as e:
-    raise ValueError(f"{path}: {e.strerror or e}") from None
-  if not rows or "time/wall_s" not in rows[0] or "env_steps" not in rows[0]:
-    raise ValueError(f"{path}: no env_steps, time/wall_s or rows")
-  columns = {}
-  for name in rows[0]:
-    m = _COLUMN.match(name)
-    if m:
-      columns.setdefault(float(m.group(1)), {})[int(m.group(2))] = name
-  if not columns:
-    raise ValueError(f"{path}: no eval/normalized_score[k=...,seed=...] columns")
-  evaluation = json.loads((run_dir / "eval.json").read_text())
-  finals = {(float(r["k"]), int(r["seed"])): float(r["normalized_score"])
-            for r in evaluation["runs"]}
-  steps = np.asarray([int(float(r["env_steps"])) for r in rows], np.int64)
-  wall = np.asarray([float(r["time/wall_s"]) for r in rows], np.float64)
+  if not (run_dir / "metrics.csv").is_file():
+    raise ValueError(f"{run_dir / 'metrics.csv'}: missing")
+  source = run_files.load_run_dir(run_dir, run_dir.name, None, "final")
+  wall = source.facts["clock"]
   out = {}
-  for k in sorted(columns):
-    seeds = sorted(columns[k])
-    missing = [s for s in seeds if (k, s) not in finals]
-    if missing:
-      raise ValueError(f"{run_dir / 'eval.json'}: no final score for k = {k:g}, seeds "
-                       f"{missing}")
-    norm = np.asarray([[float(r[columns[k][s]]) for r in rows] for s in seeds], np.float64)
-    out[k] = KCurves(k, np.asarray(seeds, np.int64), steps, wall, norm,
-                     np.asarray([finals[(k, s)] for s in seeds], np.float64))
-  return out
+  for g in source.groups:
+    fields = run_files.parse_label(g.key)
+    if list(fields) != ["k"]:
+      continue
+    if len(wall) != len(g.steps):
+      raise ValueError(f"{run_dir / 'metrics.csv'}: {run_files.CLOCK} on {len(wall)} rows, "
+                       f"evaluations on {len(g.steps)}")
+    out[float(fields["k"])] = KCurves(float(fields["k"]), g.seeds, g.steps, wall, g.curves,
+                                      g.final)
+  if not out:
+    raise ValueError(f"{run_dir / 'metrics.csv'}: no {run_files.SCORE}[k=...,seed=...] runs")
+  return dict(sorted(out.items()))
 
 
 def paired_difference_ci(a, b, reps: int = BOOTSTRAP_REPS, size: float = CI_SIZE,
