@@ -114,9 +114,9 @@ def _detect(path: Path) -> str:
     raise DemoError(f"{path}: no such demo file or directory")
   with open(path, "rb") as f:
     head = f.read(8)
-  _refuse_torch(path, head)
   if path.suffix == ".npz" or head.startswith(b"PK\x03\x04"):
-    return "npz"  # a broken .npz gets the npz reader's own message
+    return "npz"  # a broken .npz gets the npz reader's own message, a torch zip its own
+  _refuse_torch(path, head)  # a pre-zip torch.save pickle named .pt or .pth
   raise DemoError(f"{path}: {_describe_file(path, head)}; {_ACCEPTED}")
 
 
