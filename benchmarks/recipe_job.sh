@@ -16,11 +16,16 @@
 # PLAN g: plan s's 2048-env programs with the discriminator's ingredients, side by side: a
 #   gradient penalty (weight 1 or 10), or running input statistics with a replay of past
 #   policy samples and a 128 x 128 network (imitation's and JaxIRL's kind).
+# PLAN f: from a fresh policy, GAIL only, 2 seeds, seven programs side by side: Walker2d
+#   with Hopper's recipe (std floor 0.2) at 256 and 2048 envs, HalfCheetah under brax's PPO
+#   choices (its expert's) at 256 envs, with and without the floor, and at 2048, Ant under
+#   brax's PPO at 256 envs (its expert's 5 x 16 unrolls) and 2048; two learning rates or
+#   entropy costs each.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsg]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgf]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -28,7 +33,7 @@ mkdir -p "$out" || exit 2
 out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
 share=0.9  # of the card's memory a process takes; plan s runs seven programs
-[ "$plan" = s ] && share=0.12
+[ "$plan" = s ] || [ "$plan" = f ] && share=0.12
 [ "$plan" = g ] && share=0.14
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
@@ -84,6 +89,15 @@ elif [ "$plan" = g ]; then
   s halfcheetah brax_e2048_small brax "$e2048,$small" "disc_learning_rate=3e-4,1e-4" 15000000 12 &
   s walker2d floor_e2048_gp recipe "$e2048,$floor,$gp" "grad_penalty=1,10" 15000000 12 &
   s walker2d floor_e2048_small recipe "$e2048,$floor,$small" "disc_learning_rate=3e-4,1e-4" 15000000 12 &
+elif [ "$plan" = f ]; then
+  lr="learning_rate=3e-4,1e-4" ent="entropy_cost=1e-2,1e-3"
+  s walker2d floor_e256 recipe "$scratch,$floor" "$lr" 10000000 10 &
+  s walker2d floor_e2048 recipe "$e2048,$floor" "$lr" 10000000 10 &
+  s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 10 &
+  s halfcheetah brax_floor_e256 brax "$scratch,$floor" "$lr" 10000000 10 &
+  s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 10 &
+  s ant brax_e256 brax "$scratch" "$ent" 20000000 10 &
+  s ant brax_e2048 brax "$e2048" "$ent" 20000000 10 &
 fi
 wait
 find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;
