@@ -21,11 +21,13 @@
 #   choices (its expert's) at 256 envs, with and without the floor, and at 2048, Ant under
 #   brax's PPO at 256 envs (its expert's 5 x 16 unrolls) and 2048; two learning rates or
 #   entropy costs each.
+# PLAN h: plan f's HalfCheetah and Walker2d programs alone, four side by side (in plan f
+#   seven programs left them one chunk or none), learning rate 3e-4, 20 chunks.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgf]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfh]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -35,6 +37,7 @@ cd "$(dirname "$0")/.."
 share=0.9  # of the card's memory a process takes; plan s runs seven programs
 [ "$plan" = s ] || [ "$plan" = f ] && share=0.12
 [ "$plan" = g ] && share=0.14
+[ "$plan" = h ] && share=0.2
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"  # the search tables this job writes are the ones newer than this
@@ -98,6 +101,12 @@ elif [ "$plan" = f ]; then
   s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 10 &
   s ant brax_e256 brax "$scratch" "$ent" 20000000 10 &
   s ant brax_e2048 brax "$e2048" "$ent" 20000000 10 &
+elif [ "$plan" = h ]; then
+  lr="learning_rate=3e-4"
+  s walker2d floor_e2048 recipe "$e2048,$floor" "$lr" 10000000 20 &
+  s walker2d floor_e256 recipe "$scratch,$floor" "$lr" 10000000 20 &
+  s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 20 &
+  s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 20 &
 fi
 wait
 find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;
