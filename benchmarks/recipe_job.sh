@@ -23,11 +23,16 @@
 #   entropy costs each.
 # PLAN h: plan f's HalfCheetah and Walker2d programs alone, four side by side (in plan f
 #   seven programs left them one chunk or none), learning rate 3e-4, 20 chunks.
+# PLAN o: one program alone on the card per task of TASKS (default: halfcheetah walker2d),
+#   one after another (side by side, plan h's ran at ~40,000 env steps a second each):
+#   HalfCheetah under brax's PPO, Walker2d with the std floor 0.2, both at 2048 x 10, a
+#   gradient penalty of weight 0 (off) or 10 crossed with learning rates 3e-4 and 1e-4,
+#   2 seeds, 3e7 steps in 30 chunks.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfh]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfho]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -107,6 +112,15 @@ elif [ "$plan" = h ]; then
   s walker2d floor_e256 recipe "$scratch,$floor" "$lr" 10000000 20 &
   s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 20 &
   s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 20 &
+elif [ "$plan" = o ]; then
+  grid="grad_penalty=0,10;learning_rate=3e-4,1e-4" gp="gradient_penalty=true"
+  for task in ${TASKS:-halfcheetah walker2d}; do
+    case $task in
+      halfcheetah) s halfcheetah brax_e2048_gp_alone brax "$e2048,$gp" "$grid" 30000000 30 ;;
+      walker2d) s walker2d floor_e2048_gp_alone recipe "$e2048,$floor,$gp" "$grid" 30000000 30 ;;
+      *) echo "plan o: no program for $task" >> "$out/job.txt" ;;
+    esac
+  done
 fi
 wait
 find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;
