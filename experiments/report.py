@@ -28,25 +28,38 @@ class Args:
   out: Path | None = None
   """Directory table1.md and figure1.png go to (default: --results)."""
   force: bool = False
-  """Replace an existing table1.md or figure1.png."""
+  """Replace a table1.md that is not a report's (its first line is not the report's title),
+  or a figure1.png with no such table1.md beside it; the report's own are always replaced."""
   threshold: float = report.THRESHOLD
   """Normalised return the learning-speed table waits for the curve to stay above."""
 
 
+def _made_by_report(table: Path) -> bool:
+  """Whether ``table`` is a table1.md this script wrote (its first line is the title)."""
+  with table.open(encoding="utf-8", errors="replace") as f:
+    return f.readline().rstrip("\n") == report.TITLE
+
+
 def main(args: Args) -> list[Path]:
-  """Loads, renders, writes; returns the paths written. Raises FileExistsError (before
-  reading anything) if an output exists and --force is off."""
+  """Loads, renders, writes; returns the paths written. Prints the tables, then one line per
+  folder of --results that is not a task tree (``results_tree.survey``: which, and why).
+  Raises FileExistsError (before reading anything) if an output exists that a report did not
+  write and --force is off."""
   out = args.out if args.out is not None else args.results
   paths = [out / report.TABLE_NAME, out / report.FIGURE_NAME]
-  existing = [p for p in paths if p.exists()]
+  ours = paths[0].is_file() and _made_by_report(paths[0])
+  existing = [p for p in paths if p.exists() and not ours]
   if existing and not args.force:
-    raise FileExistsError(f"{existing[0]}: exists (pass --force to replace it, or another --out)")
+    raise FileExistsError(f"{existing[0]}: exists and is not a report's (pass --force to "
+                          "replace it, or another --out)")
+  _, skipped = report.survey(args.results)
   results = report.load_results(args.results)
   text = report.render_report(results, args.threshold)
   out.mkdir(parents=True, exist_ok=True)
   paths[0].write_text(text)
   report.plot_figure1(results, paths[1])
   print(text, end="")
+  print(*skipped, sep="\n", end="\n" * bool(skipped))
   print(f"wrote {paths[0]} and {paths[1]}")
   return paths
 

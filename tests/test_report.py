@@ -165,8 +165,12 @@ def test_figure_is_a_png(written):
   assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 10_000
 
 
-def test_refuses_to_overwrite_without_force(written, capsys):
+def test_replaces_its_own_output_and_refuses_others_without_force(written, capsys):
   exp, args, paths, _ = written
+  first = [p.read_bytes() for p in paths]
+  assert exp.main(args) == paths  # its own table1.md: regenerated, byte for byte
+  assert [p.read_bytes() for p in paths] == first
+  paths[0].write_text("# notes by hand\n")
   before = paths[0].stat().st_mtime_ns
   with pytest.raises(FileExistsError, match="table1.md"):
     exp.main(args)

@@ -14,13 +14,18 @@ from paper.figure import FIGURE_METHODS, plot_figure1
 from paper.results_tree import (CURVE_COLUMNS, CUT_MARK, FIGURE_NAME, METHODS, TABLE_NAME,
                                 TASK_NAMES, TASK_ORDER, Curves, MethodResult, Reference,
                                 TaskResults, load_curves, load_method, load_reference,
-                                load_results, load_task, method_order, normalize, task_order)
+                                load_results, load_task, method_order, normalize, survey,
+                                task_order)
 from paper.results_tree import mark as _mark
 from paper.stats import (BOOTSTRAP_REPS, BOOTSTRAP_SEED, CI_SIZE, LAST_FRACTION, THRESHOLD,
                          Crossing, MeanCurve, bootstrap_ci, difference_ci,
                          first_sustained_crossing, iqm, last_part, mean_curve, oscillation,
                          point_iqm, seed_oscillations, seed_oscillations_after_reaching,
                          seed_reaching)
+
+
+# table1.md's first line, by which experiments/report.py knows a table1.md it may replace
+TITLE = "# Table 1: returns (mean ± std)"
 
 
 def _fmt(x: float, decimals: int) -> str:
@@ -244,7 +249,7 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
   seeds = "/".join(map(str, seed_counts)) or "0"
   cuts = cut_lines(results)
   parts = [
-      "# Table 1: returns (mean ± std)", "",
+      TITLE, "",
       table1_markdown(results), "",
       "Random and Expert: mean ± std over evaluation episodes (reference.json, from the demo "
       f"sidecar). Methods: mean ± std (ddof=0) over the {seeds} seeds' final mean evaluation "
@@ -301,13 +306,13 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
 __all__ = [  # with the names re-exported from results_tree, stats and figure
     "BOOTSTRAP_REPS", "BOOTSTRAP_SEED", "CI_SIZE", "CURVE_COLUMNS", "CUT_MARK", "Crossing",
     "Curves", "FIGURE_METHODS", "FIGURE_NAME", "LAST_FRACTION", "METHODS", "MeanCurve",
-    "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD",
+    "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD", "TITLE",
     "TaskResults", "bootstrap_ci", "claims_markdown", "cut_lines", "difference_ci",
     "first_sustained_crossing", "iqm",
     "last_part", "learning_speed", "learning_speed_markdown", "load_curves", "load_method",
     "load_reference", "load_results", "load_task", "mean_curve", "method_order",
     "normalize", "normalized_markdown", "oscillation", "oscillation_markdown",
     "plot_figure1", "point_iqm", "render_report", "seed_oscillations",
-    "seed_oscillations_after_reaching", "seed_reaching", "table1_markdown",
+    "seed_oscillations_after_reaching", "seed_reaching", "survey", "table1_markdown",
     "task_order",
 ]

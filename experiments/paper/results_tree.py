@@ -189,19 +189,57 @@ def _cut(m: MethodResult, run: dict | None) -> tuple[int, int] | None:
   return (done, chunks) if done < chunks else None
 
 
-def _is_task_dir(d: Path) -> bool:
-  return d.is_dir() and ((d / "reference.json").exists() or (d / "run.json").exists()
-                         or any(d.glob("*/eval.json")))
+def _json_keys(path: Path) -> set[str]:
+  """The top-level keys of a JSON object file; empty if it is absent or not one."""
+  try:
+    data = json.loads(path.read_text())
+  except (OSError, ValueError):
+    return set()
+  return set(data) if isinstance(data, dict) else set()
 
 
-def load_results(root: str | Path) -> dict[str, TaskResults]:
-  """The tasks under ``root`` in the paper's column order. Other folders (no reference.json,
-  run.json or */eval.json, e.g. results/dynamics) are skipped."""
+def is_task_tree(d: Path) -> bool:
+  """Whether folder ``d`` is a task tree, known by what it holds: a reference.json, a run.json
+  of reproduce.py (with ``programs``), or a method folder whose eval.json is a row (with
+  ``method``). The eval.json of a run.py run directory (with ``runs``) does not make one."""
+  return ((d / "reference.json").exists() or "programs" in _json_keys(d / "run.json")
+          or any("method" in _json_keys(e) for e in d.glob("*/eval.json")))
+
+
+def why_not_a_task(d: Path) -> str:
+  """Why folder ``d``, not a task tree, is not one, and what it holds instead."""
+  subdirs = sorted(s for s in d.iterdir() if s.is_dir() and not s.name.startswith((".", "_")))
+  runs = [s.name for s in subdirs if (s / "config.json").is_file()]
+  trees = [s.name for s in subdirs if is_task_tree(s)]
+  why = "not a task tree (no reference.json, reproduce.py run.json or method eval.json)"
+  if runs:
+    why += f"; holds run.py run directories ({', '.join(runs[:2])}{' ...' * (len(runs) > 2)})"
+  if trees:
+    why += f"; holds task trees ({', '.join(trees)}): report them with --results {d}"
+  return why
+
+
+def survey(root: str | Path) -> tuple[list[str], list[str]]:
+  """(the task trees under ``root`` in the paper's column order, one line per other folder
+  saying why it was skipped). Hidden folders (. or _) are passed over silently."""
   root = Path(root)
   if not root.is_dir():
     raise FileNotFoundError(f"{root}: no such results directory")
-  tasks = sorted((d.name for d in root.iterdir() if _is_task_dir(d)), key=task_order)
+  tasks, skipped = [], []
+  for d in sorted(root.iterdir()):
+    if not d.is_dir() or d.name.startswith((".", "_")):
+      continue
+    if is_task_tree(d):
+      tasks.append(d.name)
+    else:
+      skipped.append(f"skipped {d}: {why_not_a_task(d)}")
+  return sorted(tasks, key=task_order), skipped
+
+
+def load_results(root: str | Path) -> dict[str, TaskResults]:
+  """The task trees under ``root`` (``survey``) in the paper's column order; other folders
+  (results/dynamics, a folder of probes or of run directories) are skipped."""
+  tasks, _ = survey(root)
   if not tasks:
     raise ValueError(f"{root}: no task directories (<task>/reference.json) found")
-  return {t: load_task(root / t) for t in tasks}
-
+  return {t: load_task(Path(root) / t) for t in tasks}
