@@ -13,6 +13,7 @@ import sys
 import numpy as np
 import pytest
 
+from cgail_jax import provenance
 from cgail_jax.data import demos
 from cgail_jax.host import cli, rundir
 from paper import report, reproduce
@@ -145,6 +146,16 @@ def test_run_json_records_the_reproduction(tree):
     assert "solver" in p and p["solver"] is None  # the point mass is not MuJoCo
   assert programs["bc"]["config"]["total_steps"] == BC_STEPS
   assert programs["dagger"]["config"]["total_steps"] == DAGGER_STEPS
+
+
+def test_every_row_records_the_code_data_and_task_recipe_it_ran(tree):
+  args, task_dir = tree
+  here = provenance.source_hashes()
+  rows = [read_json(task_dir / n / "eval.json") for n in METHOD_DIRS]
+  assert {(r["code_hash"], r["data_hash"], str(r["hash_notes"])) for r in rows} == {
+      (here["code_hash"], here["data_hash"], "{}")}  # one code, one data, for every program
+  recipe = {r["recipe_hash"] for r in rows}  # one for BC's, DAgger's, AIRL's conditions too
+  assert recipe == {read_json(args.runs_dir / "bc/config.json")["hashes"]["recipe_hash"]}
 
 
 def test_report_builds_table_and_figure(tree, tmp_path):

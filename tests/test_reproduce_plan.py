@@ -165,6 +165,7 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   assert run["device_s"] == 30.0 and run["wall_s"] is None and "args" not in run
   assert [s["args"] for s in run["sources"]] == [{"env": "h100"}, {"env": "h200"}]
   assert [s["complete"] for s in run["sources"]] == [True, True]
+  assert [s["device_s"] for s in run["sources"]] == [20.0, 10.0]
   # replacing a program needs --force; the old program's method dirs go
   with pytest.raises(FileExistsError, match="already holds program 'bc'"):
     reproduce.merge_programs(into, source, ["bc"])
@@ -174,6 +175,8 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   assert not (into / "bc-metrics.csv").exists()  # the source's bc had none: not the old one
   assert [(s["device"], s["programs"]) for s in run["sources"]] == [
       ("h100", ["cgail"]), ("h200", ["dagger"]), ("h200", ["bc"])]
+  # each job's device seconds: of the programs the tree keeps from it; its own wall time
+  assert [(s["device_s"], s["wall_s"]) for s in run["sources"]] == [(10.0, 20.0)] * 3
   assert read_json(source / "run.json")["device"] == "h200"  # the source is left as it was
 
 

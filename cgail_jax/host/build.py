@@ -14,7 +14,7 @@ from typing import Any, Callable
 
 import jax
 
-from cgail_jax import envs, evaluation, networks, recipes
+from cgail_jax import envs, evaluation, networks, provenance, recipes
 from cgail_jax import generator_control as gc
 from cgail_jax.adversarial import Adversarial
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
@@ -200,6 +200,30 @@ def recipe_record(cfg: RunConfig, recipe: recipes.ImitationRecipe | None = None)
           "matmul_precision": recipe.matmul_precision,
           "fixed_horizon": cfg.train_fixed_horizon(recipe),
           "normalize_reward": cfg.train_normalize_reward(recipe)}
+
+
+def conditions_record(cfg: RunConfig) -> dict:
+  """What every row of a task shares whatever its algorithm: the task's recipes as the flags
+  resolve them (imitation, BC, DAgger), its demos, evaluation episodes and seeds (the keys).
+  Its ``provenance.json_hash`` is a run's ``recipe_hash``; the algorithm's own settings
+  (algo, k, budget, chunks) are config.json's ``args``."""
+  recipe = imitation_recipe(cfg)
+  imitation = recipe_record(cfg, recipe)
+  del imitation["fixed_horizon"], imitation["normalize_reward"]  # what the algo makes of it
+  imitation["fixed_horizon"] = recipe.fixed_horizon
+  return {"env": cfg.env, "imitation": imitation,
+          "bc": dataclasses.asdict(cfg.bc_recipe()),
+          "dagger": dataclasses.asdict(dagger_recipe(cfg)),
+          "demos": str(demos.demo_path(cfg.env, cfg.demos)),
+          "eval_episodes": cfg.eval_episodes, "seeds": cfg.seeds, "seed": cfg.seed,
+          "matmul_precision": cfg.run_matmul_precision(recipe)}  # BC's, DAgger's too
+
+
+def run_hashes(cfg: RunConfig) -> dict:
+  """config.json's and eval.json's ``hashes``: the code, data (``provenance.source_hashes``)
+  and ``conditions_record`` a run ran."""
+  return {**provenance.source_hashes(),
+          "recipe_hash": provenance.json_hash(conditions_record(cfg))}
 
 
 def from_record(record: dict) -> RunConfig:

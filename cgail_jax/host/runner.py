@@ -26,7 +26,7 @@ import numpy as np
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
 from cgail_jax.host import cli, interrupts, loop, rundir, sharding
-from cgail_jax.host.build import (Algorithm, build, config_record, from_record,
+from cgail_jax.host.build import (Algorithm, build, config_record, from_record, run_hashes,
                                   imitation_recipe, matmul_precision, ppo_setup,
                                   recipe_changes, recipe_record)
 from cgail_jax import generator_control as gc
@@ -218,16 +218,18 @@ def run(cfg: RunConfig) -> Path:
           f"its commit, {run_dir.config.get('commit', 'in config.json')}")
   cfg.validate()
   spec = envs.task_spec(cfg.env)
+  made_by = {"commit": commit, "hashes": run_hashes(cfg)}  # this session's, as the commit
   # traced under it, so every program of the run (BC warm start, chunks, evaluations) has it
   with matmul_precision(cfg.run_matmul_precision()):
-    return _train(cfg, spec, run_dir if resume is not None else None, commit, began)
+    return _train(cfg, spec, run_dir if resume is not None else None, made_by, began)
 
 
-def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, commit: str,
+def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, made_by: dict,
            began: float) -> Path:
   """``run``'s training of a validated ``cfg`` on task ``spec``: into ``run_dir`` when
-  resuming, else into a new one; ``began``: the run's start, which --max-seconds counts
-  from."""
+  resuming, else into a new one; ``made_by``: the session's commit and ``run_hashes``,
+  which config.json (the first session's) and eval.json (the last's) record; ``began``: the
+  run's start, which --max-seconds counts from."""
   resume = cfg.resume
   if resume is None and cfg.out is not None:
     rundir.check_creatable(cfg.out, "--out")
@@ -257,7 +259,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
         "args": config_record(cfg), "recipe": recipe_record(cfg), "runs": labels,
         "iterations_per_chunk": iters,
         "observation_size": spec.observation_size, "action_size": spec.action_size,
-        "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": commit,
+        "demos": str(demos.demo_path(cfg.env, cfg.demos)), **made_by,
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
         "normalize_reward": cfg.train_normalize_reward(),
         "solver": solver_record(cfg.env),
@@ -314,7 +316,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
       "task": cfg.env, "algo": cfg.algo, "chunks_done": done, "chunks": cfg.chunks,
       "steps_per_run": done * steps_per_chunk, "eval_episodes": cfg.eval_episodes,
       "wall_s_this_session": time.time() - started, "device": cli.device_description(),
-      "commit": commit, "runs": results})
+      **made_by, "runs": results})
   if not sharding.is_main():
     interrupts.raise_if_requested()
     return run_dir.path

@@ -23,10 +23,12 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   named program (its run.json entry's ``methods``) are copied from ``source``, and its
   run.json entry goes into ``into``'s with the source run's device, date, commit and
   command, so each program keeps its own provenance; ``into``'s run.json gets a
-  ``sources`` list (one entry per run the tree now draws on, with its ``args``) in place
-  of its own ``args``. The reference rows must agree, and ``source`` must be one run's
-  tree (not itself merged). Without ``force`` a program ``into`` already holds is refused;
-  with it, that program's method directories are replaced. Returns the new run.json.
+  ``sources`` list (one entry per run the tree now draws on, with its ``args``, its
+  ``wall_s`` and its ``device_s``: the seconds of the programs the tree keeps from it,
+  their ``run_wall_s``) in place of its own ``args``. The reference rows must agree, and
+  ``source`` must be one run's tree (not itself merged). Without ``force`` a program
+  ``into`` already holds is refused; with it, that program's method directories are
+  replaced. Returns the new run.json.
   """
   into, source = Path(into), Path(source)
 
@@ -66,7 +68,8 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
 
   sources = mine.get("sources") or [dict(provenance(mine), args=mine.get("args"),
                                          programs=list(mine["programs"]),
-                                         complete=bool(mine.get("complete", True)))]
+                                         complete=bool(mine.get("complete", True)),
+                                         wall_s=mine.get("wall_s"))]
   merged = {k: v for k, v in mine.items() if k != "args"}  # each source keeps its own
   merged["programs"] = {}
   for name, entry in mine["programs"].items():  # stamp the programs that stay
@@ -89,7 +92,9 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
     s["programs"] = [p for p in s["programs"] if p not in programs]
   sources = [s for s in sources if s["programs"]]
   sources.append(dict(provenance(theirs), args=theirs.get("args"), programs=list(programs),
-                      complete=bool(theirs.get("complete", True))))
+                      complete=bool(theirs.get("complete", True)), wall_s=theirs.get("wall_s")))
+  for s in sources:  # each job's device seconds, of the programs the tree keeps from it
+    s["device_s"] = round(sum(merged["programs"][p]["run_wall_s"] for p in s["programs"]), 1)
   merged["sources"] = sources
   merged["complete"] = bool(mine.get("complete", True)) and bool(theirs.get("complete", True))
   merged["wall_s"] = None  # several runs: each program's run_wall_s stands

@@ -33,6 +33,9 @@ COLLECTED_NOTE = ("collected: device_s is the summed training wall time of the r
                   "host loop), and so is wall_s; collect_wall_s is the collection's own")
 # config.json args a collected run must share with its program (its other settings stand).
 COLLECT_KEYS = ("env", "algo", "k", "seeds", "seed")
+# What a row records of the code, data and task recipe it ran (runner's ``run_hashes``)
+HASH_KEYS = ("code_hash", "data_hash", "recipe_hash")
+NO_HASHES = "not recorded: the run predates the hashes"
 
 
 def reference(task: str) -> dict:
@@ -85,10 +88,27 @@ def _label(k: float, seed: int) -> str:
   return f"k={k:g},seed={seed}"
 
 
+def row_hashes(first: dict, last: dict) -> dict:
+  """A row's ``HASH_KEYS`` from its run's config.json (``first``, the first session's) and
+  eval.json (``last``): each where both sessions recorded the same, else None with its
+  reason in ``hash_notes`` (never a made-up hash)."""
+  a, b = first.get("hashes") or {}, last.get("hashes") or {}
+  out, notes = {}, {}
+  for key in HASH_KEYS:
+    out[key] = b.get(key) if a.get(key) == b.get(key) else None
+    if b.get(key) is None:
+      notes[key] = (b.get("hash_notes") or {}).get(key, NO_HASHES)
+    elif a.get(key) != b.get(key):
+      notes[key] = (f"the run was resumed under another one: first session "
+                    f"{a.get(key)}, last {b.get(key)}")
+  return {**out, "hash_notes": notes}
+
+
 def method_eval(m: Method, program: Program, run_eval: dict,
-                wall_s: float | None = None) -> dict:
-  """The results eval.json of method ``m`` from its program's run eval.json; ``wall_s`` is
-  the run's training wall time (None: its last session's, all of a run reproduce made)."""
+                wall_s: float | None = None, first: dict | None = None) -> dict:
+  """The results eval.json of method ``m`` from its program's run eval.json (and its
+  config.json, ``first``, for ``row_hashes``); ``wall_s`` is the run's training wall time
+  (None: its last session's, all of a run reproduce made)."""
   rows = sorted((r for r in run_eval["runs"] if r["k"] == m.k), key=lambda r: r["seed"])
   if not rows:
     raise ValueError(f"{program.config.out}/eval.json: no runs with k={m.k:g}")
@@ -104,7 +124,8 @@ def method_eval(m: Method, program: Program, run_eval: dict,
       "eval_episodes": run_eval["eval_episodes"],
       "wall_s": run_eval["wall_s_this_session"] if wall_s is None else wall_s,
       "program": program.name, "algo": program.config.algo,
-      "run_dir": str(program.config.out)}
+      "run_dir": str(program.config.out), "commit": run_eval.get("commit"),
+      **row_hashes(first or {}, run_eval)}
 
 
 def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
@@ -121,8 +142,8 @@ def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
 
 
 def write_method(task_dir: Path, m: Method, program: Program, run_eval: dict,
-                 wall_s: float | None = None) -> dict:
-  data = method_eval(m, program, run_eval, wall_s)
+                 wall_s: float | None = None, first: dict | None = None) -> dict:
+  data = method_eval(m, program, run_eval, wall_s, first)
   d = task_dir / m.name
   d.mkdir(parents=True)
   (d / "eval.json").write_text(json.dumps(data, indent=2) + "\n")
@@ -154,18 +175,21 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
       {**ref, "source": str(demos.sidecar_path(demos.demo_path(args.env)))}, indent=2) + "\n")
   train_wall = {p.name: timing[p.name] if args.collect else
                 run_evals[p.name]["wall_s_this_session"] for p in done}
-  written = {m.name: write_method(staging, m, p, run_evals[p.name], train_wall[p.name])
-             for p in done for m in p.methods}
+  firsts = {p.name: rundir.RunDir(p.config.out).config for p in done}
+  written = {m.name: write_method(staging, m, p, run_evals[p.name], train_wall[p.name],
+                                  firsts[p.name]) for p in done for m in p.methods}
   for p in done:  # every training scalar, per run where the runner keeps it so
     shutil.copyfile(p.config.out / "metrics.csv", staging / metrics_name(p.name))
   sessions = {}  # the run's first session (config.json) and last (eval.json)
   for p in done:
-    first, last = rundir.RunDir(p.config.out).config, run_evals[p.name]
+    first, last = firsts[p.name], run_evals[p.name]
     sessions[p.name] = {
         "run_commits": {"first_session": first.get("commit"),
                         "last_session": last.get("commit")},
         "run_devices": {"first_session": first.get("device"),
                         "last_session": last.get("device")},
+        "run_hashes": {"first_session": first.get("hashes"),
+                       "last_session": last.get("hashes")},
         "solver": first.get("solver")}  # absent from the oldest run dirs
   here = {"device": cli.device_description(), "date": datetime.date.today().isoformat(),
           "commit": cli.git_commit()}
