@@ -42,7 +42,8 @@ def _made_by_report(table: Path) -> bool:
 
 def main(args: Args) -> list[Path]:
   """Loads, renders, writes; returns the paths written. Prints the tables, then one line per
-  folder of --results that is not a task tree (``results_tree.survey``: which, and why).
+  folder of --results that is not a task tree (``results_tree.survey``: which, and why) and
+  one per row refused (``results_tree.accept``: its hashes are not its task's).
   Raises FileExistsError (before reading anything) if an output exists that a report did not
   write and --force is off."""
   out = args.out if args.out is not None else args.results
@@ -59,7 +60,8 @@ def main(args: Args) -> list[Path]:
   paths[0].write_text(text)
   report.plot_figure1(results, paths[1])
   print(text, end="")
-  print(*skipped, sep="\n", end="\n" * bool(skipped))
+  notes = skipped + [line for tr in results.values() for line in tr.refused]
+  print(*notes, sep="\n", end="\n" * bool(notes))
   print(f"wrote {paths[0]} and {paths[1]}")
   return paths
 

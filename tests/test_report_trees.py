@@ -52,3 +52,79 @@ def test_a_task_tree_is_known_by_any_of_its_files(tmp_path):
   tasks, skipped = report.survey(root)
   assert tasks == ["ant", "hopper", "swimmer", "walker2d"]  # each then loads, or says why not
   assert [line.split(":")[0] for line in skipped] == [f"skipped {root / 'dynamics'}"]
+
+
+CODE, DATA, RECIPE = "c0de" * 10, "da7a" * 10, "9ec1" * 16
+
+
+def stamp(root, task, names, **hashes):
+  """Writes the hashes a reproduce.py row records into the eval.json of rows ``names``."""
+  for name in names:
+    path = root / task / name / "eval.json"
+    row = json.loads(path.read_text())
+    row.update({"code_hash": CODE, "data_hash": DATA, "recipe_hash": RECIPE,
+                "commit": "abcdef0123", "hash_notes": {}}, **hashes)
+    path.write_text(json.dumps(row))
+
+
+HOPPER_ROWS = ("cgail_k0.1", "cgail_k2", "cgail_k10", "gail", "bc")
+
+
+def test_rows_that_share_their_hashes_are_kept_and_the_table_names_them(tmp_path):
+  root = make_tree(tmp_path / "results")
+  stamp(root, "hopper", HOPPER_ROWS)
+  results = report.load_results(root)
+  assert results["hopper"].refused == () and list(results["hopper"].methods) == [
+      "cgail_k0.1", "cgail_k2", "cgail_k10", "gail", "bc"]
+  assert results["hopper"].hashes == {"code_hash": CODE, "data_hash": DATA,
+                                      "recipe_hash": RECIPE}
+  prov = section(report.render_report(results), "Provenance")
+  assert prov["Hopper"] == ["5 of 5", "abcdef0", f"`{CODE[:12]}`", f"`{DATA[:12]}`",
+                            f"`{RECIPE[:12]}`"]
+  # ant's rows recorded none: kept, and the table says so rather than show a hash
+  assert prov["Ant"] == ["4 of 4", "abc", "not recorded", "not recorded", "not recorded"]
+
+
+def test_a_row_whose_hash_differs_is_refused_with_one_line(tmp_path, capsys):
+  root = make_tree(tmp_path / "results")
+  stamp(root, "hopper", HOPPER_ROWS[:-1])
+  stamp(root, "hopper", ["bc"], code_hash="0ther" * 8, recipe_hash=None,
+        hash_notes={"recipe_hash": "why"})
+  stamp(root, "ant", ["cgail_k2", "cgail_k10", "cgail_k0.1"])  # ant's GAIL: no hashes
+  exp = load_experiment()
+  text = exp.main(exp.Args(results=root))[0].read_text()
+  bc_line = (f"refused hopper/bc: code_hash {('0ther' * 8)[:12]}, not cgail_k0.1's "
+             f"{CODE[:12]}; recipe_hash null, not cgail_k0.1's {RECIPE[:12]} (a task's rows "
+             "must share code, data and recipe)")
+  gail_line = ("refused ant/gail: it recorded no hashes (made before them), so it cannot be "
+               "checked against cgail_k0.1's")
+  assert f"- {gail_line}\n- {bc_line}" in text  # in the table, in column order
+  out = capsys.readouterr().out.splitlines()
+  assert out[-3:-1] == [gail_line, bc_line]  # and printed, one line each
+  table = section(text, "Table 1")
+  assert "BC" not in table and table["GAIL"][0] == "—"  # refused rows count nowhere
+  assert section(text, "Provenance")["Hopper"][0] == "4 of 5"
+  assert "C-GAIL k=2 − BC" not in text  # no BC row left to compare with
+
+
+def test_each_jobs_device_seconds_are_summed_per_kind_of_device(tmp_path):
+  root = make_tree(tmp_path / "results")
+  programs = {"cgail": {"run_wall_s": 100.0, "commit": "a" * 40},
+              "bc": {"run_wall_s": 30.0}, "dagger": {"run_wall_s": 12.5}}
+  (root / "hopper" / "run.json").write_text(json.dumps({  # a merged tree: two jobs
+      "task": "hopper", "programs": programs, "sources": [
+          {"device": "1x NVIDIA H200 (gpu)", "date": "d1", "commit": "a" * 40,
+           "programs": ["cgail"], "device_s": 100.0},
+          {"device": "1x NVIDIA H100 (gpu)", "date": "d2", "commit": "b" * 40,
+           "programs": ["bc", "dagger"]}]}))  # merged before sources had device_s
+  (root / "ant" / "run.json").write_text(json.dumps({
+      "task": "ant", "device": "1x cpu (cpu)", "wall_s": 60.0, "device_s": 50.0,
+      "commit": "c" * 40, "programs": {"cgail": {"run_wall_s": 50.0}}}))
+  runs = report.render_report(report.load_results(root)).split("# Runs\n\n", 1)[1]
+  assert runs.splitlines() == [
+      f"- ant: device 1x cpu (cpu), wall 60.0 s, commit {'c' * 40}, 50 device s",
+      f"- hopper (cgail): device 1x NVIDIA H200 (gpu), d1, commit {'a' * 40}, 100 device s",
+      f"- hopper (bc, dagger): device 1x NVIDIA H100 (gpu), d2, commit {'b' * 40}, "
+      "42 device s", "",
+      "Device time: 50 s on CPUs (1 job), 142 s on GPUs (2 jobs) (each job's device_s: its "
+      "runner.run calls, compilation, training and evaluations included)."]

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from paper.figure import FIGURE_METHODS, plot_figure1
+from paper.provenance_table import provenance_markdown, runs_lines
 from paper.results_tree import (CURVE_COLUMNS, CUT_MARK, FIGURE_NAME, METHODS, TABLE_NAME,
                                 TASK_NAMES, TASK_ORDER, Curves, MethodResult, Reference,
                                 TaskResults, load_curves, load_method, load_reference,
@@ -280,24 +281,13 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       f"CIs: 95% percentile bootstrap of the difference of seed means, each side's seeds "
       f"resampled, {BOOTSTRAP_REPS} draws, seed {BOOTSTRAP_SEED}. †: as above.",
   ]
-  runs = []
-  for t, tr in results.items():
-    if not tr.run:
-      continue
-    incomplete = " (incomplete: stopped before all its programs ran)"
-    if tr.run.get("sources"):  # a tree merged from several runs (reproduce.merge_programs)
-      sources = tr.run["sources"]
-      runs += [f"- {t} ({', '.join(s.get('programs', []))}): device {s.get('device', '?')}, "
-               f"{s.get('date', '?')}, commit {s.get('commit', '?')}"
-               + (incomplete if s.get("complete") is False else "") for s in sources]
-      if (not tr.run.get("complete", True)
-          and not any(s.get("complete") is False for s in sources)):
-        # merged before sources kept their own flag: which run stopped is not recorded
-        runs.append(f"- {t}: one of these runs stopped before all its programs ran")
-    else:
-      runs.append(f"- {t}: device {tr.run.get('device', '?')}, wall "
-                  f"{tr.run.get('wall_s', '?')} s, commit {tr.run.get('commit', '?')}"
-                  + ("" if tr.run.get("complete", True) else incomplete))
+  parts += ["", "# Provenance: the code, data and recipe each task's rows ran", "",
+            provenance_markdown(results), "",
+            "Code and Data: git's tree id of cgail_jax/ and data/ as the run found them on "
+            "disk; Recipe: sha256 of the task's resolved recipes, demos, evaluation and seeds. "
+            "A task's rows are kept together only where all three agree; not recorded: every "
+            "row of the task is from before the runs recorded them, so nothing was checked."]
+  runs = runs_lines(results)
   if runs:
     parts += ["", "# Runs", "", *runs]
   return "\n".join(parts) + "\n"

@@ -29,6 +29,8 @@ TASK_NAMES = {"ant": "Ant", "halfcheetah": "Half Cheetah", "hopper": "Hopper",
 CURVE_COLUMNS = ("seed", "env_steps", "wall_s", "return")
 TABLE_NAME, FIGURE_NAME = "table1.md", "figure1.png"
 CUT_MARK = " †"  # beside a cell or legend entry whose run a time limit stopped early
+# What a row records of the code, data and task recipe it ran; a task's rows must share them
+HASH_KEYS = ("code_hash", "data_hash", "recipe_hash")
 
 
 class Reference(NamedTuple):
@@ -58,6 +60,9 @@ class MethodResult(NamedTuple):
   cut: tuple[int, int] | None = None
   """(evaluations in curves.csv, chunks its program asked for) where the run stopped
   before its last chunk (a time limit), from run.json; None: it ran them all, or unknown."""
+  hashes: dict | None = None  # HASH_KEYS -> str or None (see hash_notes); None: none recorded
+  commit: str | None = None   # eval.json's: the commit its run's last session ran
+  hash_notes: dict | None = None  # why a hash is None
 
 
 class TaskResults(NamedTuple):
@@ -65,6 +70,8 @@ class TaskResults(NamedTuple):
   reference: Reference
   methods: dict[str, MethodResult]  # in table order
   run: dict | None                  # run.json, if present
+  refused: tuple[str, ...] = ()     # one line per row left out by ``accept``
+  hashes: dict | None = None        # the hashes of the rows kept (None: none recorded)
 
 
 def mark(m: MethodResult) -> str:
@@ -155,8 +162,14 @@ def load_method(method_dir: Path) -> MethodResult:
   seeds = np.array(seeds, np.int64)
   curves_path = method_dir / "curves.csv"
   curves = load_curves(curves_path, seeds) if curves_path.is_file() else None
+  hashes = None
+  if any(key in data for key in HASH_KEYS):
+    hashes = {key: data.get(key) for key in HASH_KEYS}
+    if not all(h is None or (isinstance(h, str) and h) for h in hashes.values()):
+      raise ValueError(f"{path}: {', '.join(HASH_KEYS)} must be strings or null, got {hashes}")
   return MethodResult(method_dir.name, method, k, label, seeds, returns, curves,
-                      data.get("program"))
+                      data.get("program"), hashes=hashes, commit=data.get("commit"),
+                      hash_notes=data.get("hash_notes"))
 
 
 def method_order(m: MethodResult) -> tuple:
@@ -176,7 +189,40 @@ def load_task(task_dir: Path) -> TaskResults:
            if d.is_dir() and not d.name.startswith((".", "_"))]
   found = [m._replace(cut=_cut(m, run)) for m in found]
   methods = {m.name: m for m in sorted(found, key=method_order)}
-  return TaskResults(task_dir.name, reference, methods, run)
+  kept, refused, hashes = accept(task_dir.name, methods)
+  return TaskResults(task_dir.name, reference, kept, run, refused, hashes)
+
+
+def accept(task: str, methods: dict[str, MethodResult]
+           ) -> tuple[dict[str, MethodResult], tuple[str, ...], dict | None]:
+  """(the rows kept, one line per row refused, their hashes): a task's rows are taken
+  together only where they ran the same code, data and task recipe (``HASH_KEYS``).
+
+  The first row in table order that recorded hashes (C-GAIL's, where it did) is the
+  task's; a row whose hashes differ from it, or that recorded none, is refused. Where no
+  row recorded any (rows from before the hashes), all are kept and ``hashes`` is None."""
+  rows = list(methods.values())
+  ref = next((m for m in rows if m.hashes is not None), None)
+  if ref is None:
+    return methods, (), None
+  kept, refused = {}, []
+  for m in rows:
+    if m.hashes is None:
+      refused.append(f"refused {task}/{m.name}: it recorded no hashes (made before them), "
+                     f"so it cannot be checked against {ref.name}'s")
+      continue
+    differ = [f"{k} {_short(m.hashes[k])}, not {ref.name}'s {_short(ref.hashes[k])}"
+              for k in HASH_KEYS if m.hashes[k] != ref.hashes[k]]
+    if differ:
+      refused.append(f"refused {task}/{m.name}: {'; '.join(differ)} (a task's rows must "
+                     "share code, data and recipe)")
+    else:
+      kept[m.name] = m
+  return kept, tuple(refused), ref.hashes
+
+
+def _short(h: str | None) -> str:
+  return "null" if h is None else h[:12]
 
 
 def _cut(m: MethodResult, run: dict | None) -> tuple[int, int] | None:

@@ -33,8 +33,7 @@ COLLECTED_NOTE = ("collected: device_s is the summed training wall time of the r
                   "host loop), and so is wall_s; collect_wall_s is the collection's own")
 # config.json args a collected run must share with its program (its other settings stand).
 COLLECT_KEYS = ("env", "algo", "k", "seeds", "seed")
-# What a row records of the code, data and task recipe it ran (runner's ``run_hashes``)
-HASH_KEYS = ("code_hash", "data_hash", "recipe_hash")
+HASH_KEYS = results_tree.HASH_KEYS  # what a row records of the code, data, recipe it ran
 NO_HASHES = "not recorded: the run predates the hashes"
 
 
