@@ -5,6 +5,8 @@ only where their code, data and recipe hashes agree, and the device time of each
 import json
 import shutil
 
+import pytest
+
 from paper import report
 
 from test_report import load_experiment, make_tree, section
@@ -128,3 +130,18 @@ def test_each_jobs_device_seconds_are_summed_per_kind_of_device(tmp_path):
       "42 device s", "",
       "Device time: 50 s on CPUs (1 job), 142 s on GPUs (2 jobs) (each job's device_s: its "
       "runner.run calls, compilation, training and evaluations included)."]
+
+
+@pytest.mark.parametrize("chunks_done, cut", [(10, None), (7, (7, 10)), (None, (6, 10))])
+def test_a_run_evaluated_at_a_few_chunks_is_cut_only_if_it_stopped_early(tmp_path,
+                                                                      chunks_done, cut):
+  """BC's curves have 6 points of its program's 10 chunks (--eval-points): its eval.json's
+  chunks_done says whether a time limit stopped it; rows without one count the points."""
+  root = make_tree(tmp_path / "results", tasks=("hopper",))
+  path = root / "hopper" / "bc" / "eval.json"
+  path.write_text(json.dumps(dict(json.loads(path.read_text()), program="bc",
+                                  chunks_done=chunks_done)))
+  run_path = root / "hopper" / "run.json"
+  run_path.write_text(json.dumps(dict(json.loads(run_path.read_text()),
+                                      programs={"bc": {"config": {"chunks": 10}}})))
+  assert report.load_results(root)["hopper"].methods["bc"].cut == cut

@@ -149,13 +149,12 @@ def test_run_json_records_the_reproduction(tree):
 
 
 def test_every_row_records_the_code_data_and_task_recipe_it_ran(tree):
-  args, task_dir = tree
   here = provenance.source_hashes()
-  rows = [read_json(task_dir / n / "eval.json") for n in METHOD_DIRS]
+  rows = [read_json(tree[1] / n / "eval.json") for n in METHOD_DIRS]
   assert {(r["code_hash"], r["data_hash"], str(r["hash_notes"])) for r in rows} == {
       (here["code_hash"], here["data_hash"], "{}")}  # one code, one data, for every program
   recipe = {r["recipe_hash"] for r in rows}  # one for BC's, DAgger's, AIRL's conditions too
-  assert recipe == {read_json(args.runs_dir / "bc/config.json")["hashes"]["recipe_hash"]}
+  assert recipe == {read_json(tree[0].runs_dir / "bc/config.json")["hashes"]["recipe_hash"]}
 
 
 def test_report_builds_table_and_figure(tree, tmp_path):
@@ -337,14 +336,15 @@ def test_report_marks_only_the_merged_run_that_stopped(tree, tmp_path):
                     dict(source, commit="c2", programs=["bc"], complete=True)]
   run["complete"] = False
   (results / TASK / "run.json").write_text(json.dumps(run))
-  lines = report.render_report(report.load_results(results)).splitlines()
-  assert f"- {TASK} (cgail): device h100, 2026-12-14, commit c1 (incomplete" in lines[-2]
-  assert lines[-1] == f"- {TASK} (bc): device h100, 2026-12-14, commit c2"
+  lines = report.render_report(report.load_results(results)).split("# Runs\n\n")[1].splitlines()
+  assert lines[0].startswith(f"- {TASK} (cgail): device h100, 2026-12-14, commit c1, ")
+  assert lines[0].endswith(" device s (incomplete: stopped before all its programs ran)")
+  assert lines[1].startswith(f"- {TASK} (bc): device h100, 2026-12-14, commit c2, ")
   for s in run["sources"]:  # a tree merged before sources kept the flag: said per task
     del s["complete"]
   (results / TASK / "run.json").write_text(json.dumps(run))
-  lines = report.render_report(report.load_results(results)).splitlines()
-  assert "(incomplete" not in "\n".join(lines[-3:])
-  assert lines[-1] == f"- {TASK}: one of these runs stopped before all its programs ran"
+  lines = report.render_report(report.load_results(results)).split("# Runs\n\n")[1].splitlines()
+  assert "(incomplete" not in "\n".join(lines) and lines[2] == (
+      f"- {TASK}: one of these runs stopped before all its programs ran")
 
 

@@ -53,6 +53,10 @@ class RunConfig:
   """Host-loop chunks: logging, evaluation and a checkpoint happen between chunks."""
   eval_episodes: int = 64
   """Deterministic evaluation episodes per run after each chunk."""
+  eval_points: int | None = None
+  """Evaluate after this many chunks only, spread evenly, the last always among them (and
+  the one a time limit or signal stops after); None: after every chunk. Each evaluation has
+  the key it has when every chunk is evaluated, so the scores it takes are the same."""
   learning_rate: Annotated[float | None, DEFAULT_IN_DOC] = None
   """PPO learning rate (default: the task's recipe)."""
   entropy_cost: Annotated[float | None, DEFAULT_IN_DOC] = None
@@ -193,7 +197,8 @@ class RunConfig:
     if self.generator_control() and self.algo != "cgail":
       raise ValueError(f"--alpha {self.alpha}: the generator controller runs with "
                        f"--algo cgail only (got --algo {self.algo}); use --alpha 0")
-    for name in ("seeds", "chunks", "eval_episodes", "disc_updates", "disc_batch_size",
+    for name in ("seeds", "chunks", "eval_episodes", "eval_points", "disc_updates",
+                 "disc_batch_size",
                  "bc_batch_size", "dagger_rounds_steps"):
       if getattr(self, name) is not None and getattr(self, name) < 1:
         raise ValueError(f"--{name.replace('_', '-')} must be >= 1")

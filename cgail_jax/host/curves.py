@@ -82,7 +82,8 @@ def plot(path, out: Path | None = None) -> Path | None:
   marker = "." if len(steps) < 30 else None  # a short run's few points stay visible
   for ax, x, xlabel in ((axes[0], steps, "env steps"), (axes[1], wall, "wall time (s)")):
     for label, y in scores.items() if x is not None else ():
-      ax.plot(x, y, marker=marker, color=colour[label], label=label)
+      shown = ~np.isnan(y)  # chunks --eval-points left out: joined across, not broken
+      ax.plot(x[shown], y[shown], marker=marker, color=colour[label], label=label)
     ax.set(xlabel=xlabel, ylabel=name, title=f"{name} vs {xlabel.split(' (')[0]}")
     ax.grid(alpha=0.3)
   if panels == 3:

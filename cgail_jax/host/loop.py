@@ -23,6 +23,13 @@ def iterations_per_chunk(total_steps: int, steps_per_iteration: int, chunks: int
   return max(1, math.ceil(total_steps / steps_per_iteration / chunks))
 
 
+def evaluation_chunks(num_chunks: int, points: int | None) -> frozenset[int]:
+  """The chunk indices ``points`` evaluations fall after, spread evenly, the last always
+  among them: 10 chunks, 3 points -> {3, 6, 9}; None (or points >= chunks): every chunk."""
+  points = num_chunks if points is None else min(points, num_chunks)
+  return frozenset(math.ceil(num_chunks * (i + 1) / points) - 1 for i in range(points))
+
+
 def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk: int,
                num_chunks: int, env_steps_per_chunk: int,
                evaluate: Callable[[Any, int], dict] | None = None,
@@ -88,7 +95,7 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
         interrupts.saved(chunk + 1)
         done = chunk + 1
         bar.update(1)
-        if postfix_key and postfix_key in row:
+        if postfix_key and isinstance(row.get(postfix_key), float):  # blank: not evaluated
           bar.set_postfix({postfix_key.split("/")[-1]: f"{row[postfix_key]:.4g}"})
         took = time.time() - chunk_start
         if chunk == start_chunk and done < num_chunks and sharding.is_main():

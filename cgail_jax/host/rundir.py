@@ -290,6 +290,25 @@ def drop_rows_after(path, env_steps: int) -> None:
   os.replace(tmp, csv_path)
 
 
+def fill_last_row(path, cells: dict[str, float]) -> None:
+  """Writes ``cells`` into the last row of ``metrics.csv`` (an evaluation taken after that
+  row was logged, where --eval-points had left it blank); columns not in the header stay
+  out."""
+  csv_path = Path(path) / "metrics.csv"
+  if not sharding.is_main() or not csv_path.is_file():
+    return
+  with open(csv_path, newline="") as f:
+    rows = list(csv.reader(f))
+  where = {name: i for i, name in enumerate(rows[0])}
+  for name, value in cells.items():
+    if name in where:
+      rows[-1][where[name]] = _fmt(value)
+  tmp = csv_path.with_suffix(".csv.tmp")
+  with open(tmp, "w", newline="") as f:
+    csv.writer(f).writerows(rows)
+  os.replace(tmp, csv_path)
+
+
 def cumulative_wall(values: Sequence[float]) -> list[float]:
   """A ``time/wall_s`` column made monotone across sessions: each value below the one before
   starts a session whose clock restarted at 0 (runs resumed before ``loop.train_loop``

@@ -285,13 +285,21 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     means = returns.mean(axis=1)
     return returns, means, np.asarray(scores.normalized_score(means, meta))
 
-  def evaluate(state, chunk_index):
+  at = loop.evaluation_chunks(cfg.chunks, cfg.eval_points)
+  names = ["eval/return", "eval/normalized_score",
+           *(f"eval/{n}[{label}]" for label in labels for n in ("return", "normalized_score"))]
+
+  def evaluate(state, chunk_index, always=False):
+    """The chunk's eval/ scalars; blank after a chunk --eval-points leaves out."""
+    evaluate.seen = chunk_index
+    if not (always or chunk_index in at):
+      return dict.fromkeys(names, "")
     returns, means, norm = scored(state, 10_000 + chunk_index)
     row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}
     for label, m, n in zip(labels, means, norm):
       row[f"eval/return[{label}]"] = float(m)
       row[f"eval/normalized_score[{label}]"] = float(n)
-    evaluate.last = (returns, norm)
+    evaluate.last, evaluate.at = (returns, norm), chunk_index
     return row
 
   warm = cfg.algo in ("gail", "cgail", "airl") and imitation_recipe(cfg).init_from_bc
@@ -306,6 +314,9 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
       started=began, desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
       summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS))
+  if getattr(evaluate, "seen", None) not in (None, getattr(evaluate, "at", None)):
+    # stopped early after a chunk --eval-points left out: evaluate it, fill its row
+    rundir.fill_last_row(run_dir.path, evaluate(state, evaluate.seen, always=True))
   if not hasattr(evaluate, "last"):
     evaluate(state, done)
   returns, norm = evaluate.last

@@ -57,6 +57,8 @@ _RUN = RunConfig()  # the runner's defaults
 RUN_ORDER = ("bc", "dagger", "airl", "cgail")
 PROGRAM_WEIGHTS = {"bc": 56.0, "dagger": 101.0, "airl": 131.0, "cgail": 200.0}
 DEADLINE_MARGIN_S = 60.0
+# BC and DAgger: Table 1 takes their final score; a few points draw their curves
+BASELINE_EVAL_POINTS = 3
 
 
 @dataclasses.dataclass
@@ -77,6 +79,10 @@ class Args:
   """Host-loop chunks per run; each ends with an evaluation, a point of curves.csv."""
   eval_episodes: int = _RUN.eval_episodes
   """Deterministic evaluation episodes per run after each chunk."""
+  baseline_eval_points: int | None = BASELINE_EVAL_POINTS
+  """BC's and DAgger's evaluations per run, spread over their chunks, the last always among
+  them (run.py's --eval-points; None: after every chunk, as GAIL, C-GAIL and AIRL). The
+  scores they take are those of evaluating every chunk: the final one is Table 1's."""
   policy_min_std: float | None = None
   """Floor of every method's policy std (None: each method's own, as run.py's
   --policy-min-std: the task's imitation recipe for GAIL, C-GAIL and AIRL, the expert's for
@@ -140,8 +146,9 @@ def plan(args: Args) -> list[Program]:
                 matmul_precision=recipe.matmul_precision if recipe else None)
   root, chosen, programs = runs_dir(args), set(args.methods), []
 
-  def add(name, algo, k, total, methods):
-    cfg = RunConfig(algo=algo, k=k, total_steps=total, out=root / name, **common)
+  def add(name, algo, k, total, methods, eval_points=None):
+    cfg = RunConfig(algo=algo, k=k, total_steps=total, out=root / name,
+                    eval_points=eval_points, **common)
     programs.append(Program(name, cfg, tuple(methods)))
 
   shared = []  # GAIL is the k = 0 runs of the C-GAIL program
@@ -155,9 +162,11 @@ def plan(args: Args) -> list[Program]:
   if "airl" in chosen:
     add("airl", "airl", "0", args.total_steps, [Method("airl", "airl", 0.0, "AIRL")])
   if "bc" in chosen:
-    add("bc", "bc", "0", args.bc_steps, [Method("bc", "bc", 0.0, "BC")])
+    add("bc", "bc", "0", args.bc_steps, [Method("bc", "bc", 0.0, "BC")],
+        args.baseline_eval_points)
   if "dagger" in chosen:
-    add("dagger", "dagger", "0", args.dagger_steps, [Method("dagger", "dagger", 0.0, "DAgger")])
+    add("dagger", "dagger", "0", args.dagger_steps,
+        [Method("dagger", "dagger", 0.0, "DAgger")], args.baseline_eval_points)
   return programs
 
 

@@ -67,7 +67,7 @@ def cut_lines(results: dict[str, TaskResults]) -> list[str]:
   """One line per task with runs stopped before their last chunk: which, and where."""
   lines = []
   for task, tr in results.items():
-    cut = [m for m in tr.methods.values() if m.cut]
+    cut = [m for m in tr.methods.values() if m.cut and m.curves is not None]
     if cut:
       parts = [f"{m.label} after {m.cut[0]} of {m.cut[1]} chunks "
                f"({int(m.curves.env_steps.max()):,} "

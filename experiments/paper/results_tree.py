@@ -63,6 +63,7 @@ class MethodResult(NamedTuple):
   hashes: dict | None = None  # HASH_KEYS -> str or None (see hash_notes); None: none recorded
   commit: str | None = None   # eval.json's: the commit its run's last session ran
   hash_notes: dict | None = None  # why a hash is None
+  chunks_done: int | None = None  # eval.json's (None: older rows, counted from curves.csv)
 
 
 class TaskResults(NamedTuple):
@@ -169,7 +170,7 @@ def load_method(method_dir: Path) -> MethodResult:
       raise ValueError(f"{path}: {', '.join(HASH_KEYS)} must be strings or null, got {hashes}")
   return MethodResult(method_dir.name, method, k, label, seeds, returns, curves,
                       data.get("program"), hashes=hashes, commit=data.get("commit"),
-                      hash_notes=data.get("hash_notes"))
+                      hash_notes=data.get("hash_notes"), chunks_done=data.get("chunks_done"))
 
 
 def method_order(m: MethodResult) -> tuple:
@@ -226,12 +227,19 @@ def _short(h: str | None) -> str:
 
 
 def _cut(m: MethodResult, run: dict | None) -> tuple[int, int] | None:
-  """``MethodResult.cut``: its program's chunks (run.json) against the evaluations done."""
+  """``MethodResult.cut``: its program's chunks (run.json) against the chunks done (its
+  eval.json's; rows from before it recorded them: the evaluations in curves.csv, one per
+  chunk then)."""
   config = ((run or {}).get("programs", {}).get(m.program) or {}).get("config") or {}
   chunks = config.get("chunks")
-  if m.curves is None or not isinstance(chunks, int) or isinstance(chunks, bool):
+  if not isinstance(chunks, int) or isinstance(chunks, bool):
     return None
-  done = len(np.unique(m.curves.env_steps))
+  if isinstance(m.chunks_done, int):
+    done = m.chunks_done
+  elif m.curves is not None:
+    done = len(np.unique(m.curves.env_steps))
+  else:
+    return None
   return (done, chunks) if done < chunks else None
 
 

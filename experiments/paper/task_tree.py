@@ -121,6 +121,7 @@ def method_eval(m: Method, program: Program, run_eval: dict,
       "steps_per_run": run_eval["steps_per_run"],
       "steps_unit": "gradient steps" if bc else "env steps",
       "eval_episodes": run_eval["eval_episodes"],
+      "chunks_done": run_eval.get("chunks_done"), "chunks": run_eval.get("chunks"),
       "wall_s": run_eval["wall_s_this_session"] if wall_s is None else wall_s,
       "program": program.name, "algo": program.config.algo,
       "run_dir": str(program.config.out), "commit": run_eval.get("commit"),
@@ -131,13 +132,15 @@ def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
   """(seed, env_steps, wall_s, return) rows from the run's metrics.csv; for BC env_steps
   counts gradient steps, the x axis of its metrics. wall_s is summed over the run's sessions
   (``rundir.cumulative_wall``). A step logged twice (a session killed between a chunk's row
-  and its checkpoint, the chunk run again on resume) keeps its last row."""
+  and its checkpoint, the chunk run again on resume) keeps its last row; a chunk not
+  evaluated (``--eval-points``: its cells blank) has none."""
   with open(run_dir / "metrics.csv", newline="") as f:
     table = list(csv.DictReader(f))
   walls = rundir.cumulative_wall([float(row["time/wall_s"]) for row in table])
   last = {int(float(row["env_steps"])): (row, wall) for row, wall in zip(table, walls)}
   return [(s, step, wall, float(row[f"eval/return[{_label(m.k, s)}]"]))
-          for s in seeds for step, (row, wall) in last.items()]
+          for s in seeds for step, (row, wall) in last.items()
+          if row[f"eval/return[{_label(m.k, s)}]"] not in ("", None)]
 
 
 def write_method(task_dir: Path, m: Method, program: Program, run_eval: dict,
