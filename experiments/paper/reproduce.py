@@ -5,7 +5,8 @@ Programs (each one ``runner.run``, its k x seeds runs vmapped into one XLA progr
 * ``cgail``: algo cgail with k = 0, 0.1, 1, 10. The k = 0 runs are GAIL, so GAIL and
   controlled GAIL share every hyper-parameter, key and compiled step except k (the paper:
   "the same settings as in GAIL");
-* ``airl`` (k = 0), ``bc`` and ``dagger``.
+* ``airl`` (k = 0), ``bc`` and ``dagger`` (these two evaluated after a few chunks only,
+  ``BASELINE_EVAL_POINTS``: Table 1 takes their final score).
 
 Budgets and settings, and how they compare with imitation's: ``paper.programs``. The tree
 is written by ``paper.task_tree``; ``paper.merge`` joins trees of one task. Their public
@@ -20,7 +21,9 @@ Written (the layout ``paper.results_tree`` reads)::
                                    session)
     <results>/<task>/reference.json  random and expert return mean/std (demo sidecar)
     <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
-                                                       airl bc dagger
+                                   airl bc dagger; eval.json has the commit, code_hash,
+                                   data_hash and recipe_hash its run ran (``row_hashes``;
+                                   null, with hash_notes saying why, where not recorded)
     <results>/<task>/<program>-metrics.csv   the program's run's metrics.csv: every training
                                    scalar per chunk, the discriminator's also per run
                                    (runner.PER_RUN_METRICS)
@@ -42,12 +45,13 @@ from pathlib import Path
 
 from cgail_jax.host import runner
 from paper.merge import PROVENANCE_KEYS, merge_programs
-from paper.programs import (CGAIL_KS, DEADLINE_MARGIN_S, METHODS, PROGRAM_WEIGHTS, RUN_ORDER,
-                            Args, Method, Program, as_command, check, plan, program_seconds,
-                            runs_dir)
-from paper.task_tree import (COLLECT_KEYS, COLLECTED_NOTE, DEVICE_S_NOTE, REFERENCE_KEYS,
-                             collected_run, method_curves, method_eval, metrics_name,
-                             reference, summary, write_method, write_tree)
+from paper.programs import (BASELINE_EVAL_POINTS, CGAIL_KS, DEADLINE_MARGIN_S, METHODS,
+                            PROGRAM_WEIGHTS, RUN_ORDER, Args, Method, Program, as_command,
+                            check, plan, program_seconds, runs_dir)
+from paper.task_tree import (COLLECT_KEYS, COLLECTED_NOTE, DEVICE_S_NOTE, HASH_KEYS,
+                             REFERENCE_KEYS, collected_run, method_curves, method_eval,
+                             metrics_name, reference, row_hashes, summary, write_method,
+                             write_tree)
 
 
 def reproduce(args: Args, command: str | None = None) -> Path:
@@ -88,9 +92,10 @@ def reproduce(args: Args, command: str | None = None) -> Path:
 
 
 __all__ = [
-    "Args", "CGAIL_KS", "COLLECTED_NOTE", "COLLECT_KEYS", "DEADLINE_MARGIN_S", "DEVICE_S_NOTE",
-    "METHODS", "Method", "PROGRAM_WEIGHTS", "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS",
-    "RUN_ORDER", "as_command", "check", "collected_run", "merge_programs", "method_curves",
-    "method_eval", "metrics_name", "plan", "program_seconds", "reference", "reproduce",
-    "runs_dir", "summary", "write_method", "write_tree",
+    "Args", "BASELINE_EVAL_POINTS", "CGAIL_KS", "COLLECTED_NOTE", "COLLECT_KEYS",
+    "DEADLINE_MARGIN_S", "DEVICE_S_NOTE", "HASH_KEYS", "METHODS", "Method", "PROGRAM_WEIGHTS",
+    "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS", "RUN_ORDER", "as_command", "check",
+    "collected_run", "merge_programs", "method_curves", "method_eval", "metrics_name", "plan",
+    "program_seconds", "reference", "reproduce", "row_hashes", "runs_dir", "summary",
+    "write_method", "write_tree",
 ]
