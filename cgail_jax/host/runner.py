@@ -318,7 +318,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     # stopped early after a chunk --eval-points left out: evaluate it, fill its row
     rundir.fill_last_row(run_dir.path, evaluate(state, evaluate.seen, always=True))
   if not hasattr(evaluate, "last"):
-    evaluate(state, done)
+    evaluate(state, done, always=True)
   returns, norm = evaluate.last
   results = [{"k": k, **({"alpha": a} if with_alpha else {}), "seed": s,
               "return_mean": float(r.mean()), "return_std": float(r.std()),
