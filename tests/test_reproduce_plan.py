@@ -234,3 +234,17 @@ def test_reproduce_programs_refuses_bad_arguments_before_it_starts(tmp_path, arg
   assert proc.returncode == 2
   assert proc.stderr.strip().splitlines() == [message]
   assert not (tmp_path / "out").exists()
+
+
+def test_a_row_takes_its_runs_hashes_only_where_every_session_recorded_the_same():
+  h = {"code_hash": "a", "data_hash": "d", "recipe_hash": "r"}
+  assert reproduce.row_hashes({"hashes": h}, {"hashes": h}) == {**h, "hash_notes": {}}
+  resumed = reproduce.row_hashes({"hashes": h}, {"hashes": dict(h, code_hash="b")})
+  assert resumed == {**h, "code_hash": None, "hash_notes": {
+      "code_hash": "the run was resumed under another one: first session a, last b"}}
+  absent = dict(h, data_hash=None, hash_notes={"data_hash": "no data/ at /x"})
+  assert reproduce.row_hashes({"hashes": absent}, {"hashes": absent}) == {
+      **h, "data_hash": None, "hash_notes": {"data_hash": "no data/ at /x"}}
+  old = reproduce.row_hashes({}, {"commit": "c"})  # a run from before the hashes: no guess
+  assert old == {**dict.fromkeys(reproduce.HASH_KEYS), "hash_notes": dict.fromkeys(
+      reproduce.HASH_KEYS, "not recorded: the run predates the hashes")}
