@@ -4,8 +4,11 @@ tables.
     python experiments/report.py                        # reads and writes results/
     python experiments/report.py --results results --out /tmp/report --force
 
-The tree is the one experiments/reproduce.py writes; experiments/paper/results_tree.py describes it and the
-statistics.
+The tree is the one experiments/reproduce.py writes; experiments/paper/results_tree.py
+describes it and the statistics. Its task trees are found by what they hold; every other
+folder is skipped with one line, and a row whose code, data or recipe hash is not its
+task's is refused with one. A table1.md the report wrote (and the figure1.png beside it) is
+replaced without --force.
 """
 
 from __future__ import annotations
