@@ -165,6 +165,7 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   assert run["device_s"] == 30.0 and run["wall_s"] is None and "args" not in run
   assert [s["args"] for s in run["sources"]] == [{"env": "h100"}, {"env": "h200"}]
   assert [s["complete"] for s in run["sources"]] == [True, True]
+  assert [s["device_s"] for s in run["sources"]] == [20.0, 10.0]
   # replacing a program needs --force; the old program's method dirs go
   with pytest.raises(FileExistsError, match="already holds program 'bc'"):
     reproduce.merge_programs(into, source, ["bc"])
@@ -174,6 +175,8 @@ def test_merge_moves_whole_programs_with_their_provenance(tmp_path):
   assert not (into / "bc-metrics.csv").exists()  # the source's bc had none: not the old one
   assert [(s["device"], s["programs"]) for s in run["sources"]] == [
       ("h100", ["cgail"]), ("h200", ["dagger"]), ("h200", ["bc"])]
+  # each job's device seconds: of the programs the tree keeps from it; its own wall time
+  assert [(s["device_s"], s["wall_s"]) for s in run["sources"]] == [(10.0, 20.0)] * 3
   assert read_json(source / "run.json")["device"] == "h200"  # the source is left as it was
 
 
@@ -231,3 +234,17 @@ def test_reproduce_programs_refuses_bad_arguments_before_it_starts(tmp_path, arg
   assert proc.returncode == 2
   assert proc.stderr.strip().splitlines() == [message]
   assert not (tmp_path / "out").exists()
+
+
+def test_a_row_takes_its_runs_hashes_only_where_every_session_recorded_the_same():
+  h = {"code_hash": "a", "data_hash": "d", "recipe_hash": "r"}
+  assert reproduce.row_hashes({"hashes": h}, {"hashes": h}) == {**h, "hash_notes": {}}
+  resumed = reproduce.row_hashes({"hashes": h}, {"hashes": dict(h, code_hash="b")})
+  assert resumed == {**h, "code_hash": None, "hash_notes": {
+      "code_hash": "the run was resumed under another one: first session a, last b"}}
+  absent = dict(h, data_hash=None, hash_notes={"data_hash": "no data/ at /x"})
+  assert reproduce.row_hashes({"hashes": absent}, {"hashes": absent}) == {
+      **h, "data_hash": None, "hash_notes": {"data_hash": "no data/ at /x"}}
+  old = reproduce.row_hashes({}, {"commit": "c"})  # a run from before the hashes: no guess
+  assert old == {**dict.fromkeys(reproduce.HASH_KEYS), "hash_notes": dict.fromkeys(
+      reproduce.HASH_KEYS, "not recorded: the run predates the hashes")}

@@ -11,16 +11,22 @@ from __future__ import annotations
 import numpy as np
 
 from paper.figure import FIGURE_METHODS, plot_figure1
+from paper.provenance_table import provenance_markdown, runs_lines
 from paper.results_tree import (CURVE_COLUMNS, CUT_MARK, FIGURE_NAME, METHODS, TABLE_NAME,
                                 TASK_NAMES, TASK_ORDER, Curves, MethodResult, Reference,
                                 TaskResults, load_curves, load_method, load_reference,
-                                load_results, load_task, method_order, normalize, task_order)
+                                load_results, load_task, method_order, normalize, survey,
+                                task_order)
 from paper.results_tree import mark as _mark
 from paper.stats import (BOOTSTRAP_REPS, BOOTSTRAP_SEED, CI_SIZE, LAST_FRACTION, THRESHOLD,
                          Crossing, MeanCurve, bootstrap_ci, difference_ci,
                          first_sustained_crossing, iqm, last_part, mean_curve, oscillation,
                          point_iqm, seed_oscillations, seed_oscillations_after_reaching,
                          seed_reaching)
+
+
+# table1.md's first line, by which experiments/report.py knows a table1.md it may replace
+TITLE = "# Table 1: returns (mean ± std)"
 
 
 def _fmt(x: float, decimals: int) -> str:
@@ -61,7 +67,7 @@ def cut_lines(results: dict[str, TaskResults]) -> list[str]:
   """One line per task with runs stopped before their last chunk: which, and where."""
   lines = []
   for task, tr in results.items():
-    cut = [m for m in tr.methods.values() if m.cut]
+    cut = [m for m in tr.methods.values() if m.cut and m.curves is not None]
     if cut:
       parts = [f"{m.label} after {m.cut[0]} of {m.cut[1]} chunks "
                f"({int(m.curves.env_steps.max()):,} "
@@ -244,7 +250,7 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
   seeds = "/".join(map(str, seed_counts)) or "0"
   cuts = cut_lines(results)
   parts = [
-      "# Table 1: returns (mean ± std)", "",
+      TITLE, "",
       table1_markdown(results), "",
       "Random and Expert: mean ± std over evaluation episodes (reference.json, from the demo "
       f"sidecar). Methods: mean ± std (ddof=0) over the {seeds} seeds' final mean evaluation "
@@ -275,24 +281,13 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       f"CIs: 95% percentile bootstrap of the difference of seed means, each side's seeds "
       f"resampled, {BOOTSTRAP_REPS} draws, seed {BOOTSTRAP_SEED}. †: as above.",
   ]
-  runs = []
-  for t, tr in results.items():
-    if not tr.run:
-      continue
-    incomplete = " (incomplete: stopped before all its programs ran)"
-    if tr.run.get("sources"):  # a tree merged from several runs (reproduce.merge_programs)
-      sources = tr.run["sources"]
-      runs += [f"- {t} ({', '.join(s.get('programs', []))}): device {s.get('device', '?')}, "
-               f"{s.get('date', '?')}, commit {s.get('commit', '?')}"
-               + (incomplete if s.get("complete") is False else "") for s in sources]
-      if (not tr.run.get("complete", True)
-          and not any(s.get("complete") is False for s in sources)):
-        # merged before sources kept their own flag: which run stopped is not recorded
-        runs.append(f"- {t}: one of these runs stopped before all its programs ran")
-    else:
-      runs.append(f"- {t}: device {tr.run.get('device', '?')}, wall "
-                  f"{tr.run.get('wall_s', '?')} s, commit {tr.run.get('commit', '?')}"
-                  + ("" if tr.run.get("complete", True) else incomplete))
+  parts += ["", "# Provenance: the code, data and recipe each task's rows ran", "",
+            provenance_markdown(results), "",
+            "Code and Data: git's tree id of cgail_jax/ and data/ as the run found them on "
+            "disk; Recipe: sha256 of the task's resolved recipes, demos, evaluation and seeds. "
+            "A task's rows are kept together only where all three agree; not recorded: every "
+            "row of the task is from before the runs recorded them, so nothing was checked."]
+  runs = runs_lines(results)
   if runs:
     parts += ["", "# Runs", "", *runs]
   return "\n".join(parts) + "\n"
@@ -301,13 +296,13 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
 __all__ = [  # with the names re-exported from results_tree, stats and figure
     "BOOTSTRAP_REPS", "BOOTSTRAP_SEED", "CI_SIZE", "CURVE_COLUMNS", "CUT_MARK", "Crossing",
     "Curves", "FIGURE_METHODS", "FIGURE_NAME", "LAST_FRACTION", "METHODS", "MeanCurve",
-    "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD",
+    "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD", "TITLE",
     "TaskResults", "bootstrap_ci", "claims_markdown", "cut_lines", "difference_ci",
     "first_sustained_crossing", "iqm",
     "last_part", "learning_speed", "learning_speed_markdown", "load_curves", "load_method",
     "load_reference", "load_results", "load_task", "mean_curve", "method_order",
     "normalize", "normalized_markdown", "oscillation", "oscillation_markdown",
     "plot_figure1", "point_iqm", "render_report", "seed_oscillations",
-    "seed_oscillations_after_reaching", "seed_reaching", "table1_markdown",
+    "seed_oscillations_after_reaching", "seed_reaching", "survey", "table1_markdown",
     "task_order",
 ]

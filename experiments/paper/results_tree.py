@@ -29,6 +29,8 @@ TASK_NAMES = {"ant": "Ant", "halfcheetah": "Half Cheetah", "hopper": "Hopper",
 CURVE_COLUMNS = ("seed", "env_steps", "wall_s", "return")
 TABLE_NAME, FIGURE_NAME = "table1.md", "figure1.png"
 CUT_MARK = " †"  # beside a cell or legend entry whose run a time limit stopped early
+# What a row records of the code, data and task recipe it ran; a task's rows must share them
+HASH_KEYS = ("code_hash", "data_hash", "recipe_hash")
 
 
 class Reference(NamedTuple):
@@ -58,6 +60,10 @@ class MethodResult(NamedTuple):
   cut: tuple[int, int] | None = None
   """(evaluations in curves.csv, chunks its program asked for) where the run stopped
   before its last chunk (a time limit), from run.json; None: it ran them all, or unknown."""
+  hashes: dict | None = None  # HASH_KEYS -> str or None (see hash_notes); None: none recorded
+  commit: str | None = None   # eval.json's: the commit its run's last session ran
+  hash_notes: dict | None = None  # why a hash is None
+  chunks_done: int | None = None  # eval.json's (None: older rows, counted from curves.csv)
 
 
 class TaskResults(NamedTuple):
@@ -65,6 +71,8 @@ class TaskResults(NamedTuple):
   reference: Reference
   methods: dict[str, MethodResult]  # in table order
   run: dict | None                  # run.json, if present
+  refused: tuple[str, ...] = ()     # one line per row left out by ``accept``
+  hashes: dict | None = None        # the hashes of the rows kept (None: none recorded)
 
 
 def mark(m: MethodResult) -> str:
@@ -155,8 +163,14 @@ def load_method(method_dir: Path) -> MethodResult:
   seeds = np.array(seeds, np.int64)
   curves_path = method_dir / "curves.csv"
   curves = load_curves(curves_path, seeds) if curves_path.is_file() else None
+  hashes = None
+  if any(key in data for key in HASH_KEYS):
+    hashes = {key: data.get(key) for key in HASH_KEYS}
+    if not all(h is None or (isinstance(h, str) and h) for h in hashes.values()):
+      raise ValueError(f"{path}: {', '.join(HASH_KEYS)} must be strings or null, got {hashes}")
   return MethodResult(method_dir.name, method, k, label, seeds, returns, curves,
-                      data.get("program"))
+                      data.get("program"), hashes=hashes, commit=data.get("commit"),
+                      hash_notes=data.get("hash_notes"), chunks_done=data.get("chunks_done"))
 
 
 def method_order(m: MethodResult) -> tuple:
@@ -176,32 +190,110 @@ def load_task(task_dir: Path) -> TaskResults:
            if d.is_dir() and not d.name.startswith((".", "_"))]
   found = [m._replace(cut=_cut(m, run)) for m in found]
   methods = {m.name: m for m in sorted(found, key=method_order)}
-  return TaskResults(task_dir.name, reference, methods, run)
+  kept, refused, hashes = accept(task_dir.name, methods)
+  return TaskResults(task_dir.name, reference, kept, run, refused, hashes)
+
+
+def accept(task: str, methods: dict[str, MethodResult]
+           ) -> tuple[dict[str, MethodResult], tuple[str, ...], dict | None]:
+  """(the rows kept, one line per row refused, their hashes): a task's rows are taken
+  together only where they ran the same code, data and task recipe (``HASH_KEYS``).
+
+  The first row in table order that recorded hashes (C-GAIL's, where it did) is the
+  task's; a row whose hashes differ from it, or that recorded none, is refused. Where no
+  row recorded any (rows from before the hashes), all are kept and ``hashes`` is None."""
+  rows = list(methods.values())
+  ref = next((m for m in rows if m.hashes is not None), None)
+  if ref is None:
+    return methods, (), None
+  kept, refused = {}, []
+  for m in rows:
+    if m.hashes is None:
+      refused.append(f"refused {task}/{m.name}: it recorded no hashes (made before them), "
+                     f"so it cannot be checked against {ref.name}'s")
+      continue
+    differ = [f"{k} {_short(m.hashes[k])}, not {ref.name}'s {_short(ref.hashes[k])}"
+              for k in HASH_KEYS if m.hashes[k] != ref.hashes[k]]
+    if differ:
+      refused.append(f"refused {task}/{m.name}: {'; '.join(differ)} (a task's rows must "
+                     "share code, data and recipe)")
+    else:
+      kept[m.name] = m
+  return kept, tuple(refused), ref.hashes
+
+
+def _short(h: str | None) -> str:
+  return "null" if h is None else h[:12]
 
 
 def _cut(m: MethodResult, run: dict | None) -> tuple[int, int] | None:
-  """``MethodResult.cut``: its program's chunks (run.json) against the evaluations done."""
+  """``MethodResult.cut``: its program's chunks (run.json) against the chunks done (its
+  eval.json's; rows from before it recorded them: the evaluations in curves.csv, one per
+  chunk then)."""
   config = ((run or {}).get("programs", {}).get(m.program) or {}).get("config") or {}
   chunks = config.get("chunks")
-  if m.curves is None or not isinstance(chunks, int) or isinstance(chunks, bool):
+  if not isinstance(chunks, int) or isinstance(chunks, bool):
     return None
-  done = len(np.unique(m.curves.env_steps))
+  if isinstance(m.chunks_done, int):
+    done = m.chunks_done
+  elif m.curves is not None:
+    done = len(np.unique(m.curves.env_steps))
+  else:
+    return None
   return (done, chunks) if done < chunks else None
 
 
-def _is_task_dir(d: Path) -> bool:
-  return d.is_dir() and ((d / "reference.json").exists() or (d / "run.json").exists()
-                         or any(d.glob("*/eval.json")))
+def _json_keys(path: Path) -> set[str]:
+  """The top-level keys of a JSON object file; empty if it is absent or not one."""
+  try:
+    data = json.loads(path.read_text())
+  except (OSError, ValueError):
+    return set()
+  return set(data) if isinstance(data, dict) else set()
 
 
-def load_results(root: str | Path) -> dict[str, TaskResults]:
-  """The tasks under ``root`` in the paper's column order. Other folders (no reference.json,
-  run.json or */eval.json, e.g. results/dynamics) are skipped."""
+def is_task_tree(d: Path) -> bool:
+  """Whether folder ``d`` is a task tree, known by what it holds: a reference.json, a run.json
+  of reproduce.py (with ``programs``), or a method folder whose eval.json is a row (with
+  ``method``). The eval.json of a run.py run directory (with ``runs``) does not make one."""
+  return ((d / "reference.json").exists() or "programs" in _json_keys(d / "run.json")
+          or any("method" in _json_keys(e) for e in d.glob("*/eval.json")))
+
+
+def why_not_a_task(d: Path) -> str:
+  """Why folder ``d``, not a task tree, is not one, and what it holds instead."""
+  subdirs = sorted(s for s in d.iterdir() if s.is_dir() and not s.name.startswith((".", "_")))
+  runs = [s.name for s in subdirs if (s / "config.json").is_file()]
+  trees = [s.name for s in subdirs if is_task_tree(s)]
+  why = "not a task tree (no reference.json, reproduce.py run.json or method eval.json)"
+  if runs:
+    why += f"; holds run.py run directories ({', '.join(runs[:2])}{' ...' * (len(runs) > 2)})"
+  if trees:
+    why += f"; holds task trees ({', '.join(trees)}): report them with --results {d}"
+  return why
+
+
+def survey(root: str | Path) -> tuple[list[str], list[str]]:
+  """(the task trees under ``root`` in the paper's column order, one line per other folder
+  saying why it was skipped). Hidden folders (. or _) are passed over silently."""
   root = Path(root)
   if not root.is_dir():
     raise FileNotFoundError(f"{root}: no such results directory")
-  tasks = sorted((d.name for d in root.iterdir() if _is_task_dir(d)), key=task_order)
+  tasks, skipped = [], []
+  for d in sorted(root.iterdir()):
+    if not d.is_dir() or d.name.startswith((".", "_")):
+      continue
+    if is_task_tree(d):
+      tasks.append(d.name)
+    else:
+      skipped.append(f"skipped {d}: {why_not_a_task(d)}")
+  return sorted(tasks, key=task_order), skipped
+
+
+def load_results(root: str | Path) -> dict[str, TaskResults]:
+  """The task trees under ``root`` (``survey``) in the paper's column order; other folders
+  (results/dynamics, a folder of probes or of run directories) are skipped."""
+  tasks, _ = survey(root)
   if not tasks:
     raise ValueError(f"{root}: no task directories (<task>/reference.json) found")
-  return {t: load_task(root / t) for t in tasks}
-
+  return {t: load_task(Path(root) / t) for t in tasks}
