@@ -1,4 +1,6 @@
-"""The five MuJoCo tasks of the paper on MJX, looked up by name.
+"""The tasks, looked up by name: the five MuJoCo tasks of the paper on MJX and the point-mass
+probe (``TASKS``), MuJoCo Playground's control tasks (``playground:CheetahRun``) and a
+user's own environment (``module:factory``); ``external.py`` resolves the last two.
 
 ``make(name)`` returns an unbatched brax ``Env`` on the MJX pipeline with this project's
 solver settings (see ``solver.py``); ``wrap_for_training`` adds batching, the 1000-step time
@@ -11,6 +13,7 @@ the value target bootstraps from on truncation.
 from __future__ import annotations
 
 import dataclasses
+import re
 from typing import Callable
 
 import jax
@@ -28,14 +31,24 @@ EPISODE_LENGTH = 1000
 
 @dataclasses.dataclass(frozen=True)
 class TaskSpec:
-  """Static facts about a task: its constructor and sizes."""
+  """What the trainer needs to know of a task: its constructor, sizes, termination, episode
+  length, and for a task not built in, the built-in task whose recipes it trains with.
+
+  Solver settings are ``solver.py``'s for the built-in MJX tasks; any other task steps
+  with the settings its own model gives. Its demos live at ``data/demos/<file_name>.npz``
+  and its expert at ``data/experts/<file_name>`` (``file_name(task)``).
+  """
 
   constructor: Callable[..., Env]
   observation_size: int
   action_size: int
-  mjx: bool = True  # False: a pure-JAX probe task, with no solver settings
-  terminates: bool = False  # the episode ends when the agent falls (brax's healthy check)
+  mjx: bool = True  # False: a pure-JAX task, with no solver settings and nothing to draw
+  terminates: bool = False  # the episode may end before the time limit (the agent fell)
   never_terminates: bool = False  # nothing but the time limit ends an episode
+  episode_length: int = EPISODE_LENGTH  # the time limit, in env steps
+  builtin: bool = True  # one of TASKS
+  recipe_from: str | None = None  # not built in: the task of recipes.py it trains with
+  recipe_why: str = ""  # ... and why that one
 
 
 TASKS: dict[str, TaskSpec] = {
@@ -51,16 +64,46 @@ TASKS: dict[str, TaskSpec] = {
 PAPER_TASKS = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d")
 
 
-class UnknownTaskError(ValueError):
-  """A task name that is not one of ``TASKS``."""
+class TaskError(ValueError):
+  """A task a user named that cannot be used: its factory fails, returns something that is
+  not an env, or needs a package that is not installed. One line, naming the task."""
+
+
+class UnknownTaskError(TaskError):
+  """A task name that is none of ``TASKS``, ``playground:<Name>`` or ``module:factory``."""
 
 
 def task_spec(name: str) -> TaskSpec:
-  """The spec of task ``name``; raises ``UnknownTaskError`` with the valid names."""
-  if name not in TASKS:
-    raise UnknownTaskError(
-        f"unknown task {name!r}; valid tasks: {', '.join(sorted(TASKS))}")
-  return TASKS[name]
+  """The spec of task ``name``: one of ``TASKS``, else resolved (once per process) by
+  ``external.resolve``. Raises ``TaskError``; an unknown name lists where names come from."""
+  if name in TASKS:
+    return TASKS[name]
+  from cgail_jax.envs import external  # imports the user's module or Playground on demand
+  return external.resolve(name)
+
+
+def file_name(task: str) -> str:
+  """The name ``task``'s files go by (demos, experts, run directories): a built-in task's
+  own, else the name with ":" as "__" and anything but letters, digits, ".", "-" and "_" as
+  "_" ("playground:CheetahRun" -> "playground__CheetahRun"), never a built-in's."""
+  if task in TASKS:
+    return task
+  return re.sub(r"[^A-Za-z0-9._-]", "_", task.replace(":", "__")).lstrip(".") or "_"
+
+
+def recipe_task(task: str) -> str:
+  """The task of ``recipes.py`` whose recipes ``task`` trains with: its own if built in."""
+  spec = task_spec(task)
+  return task if spec.builtin else spec.recipe_from
+
+
+def mj_model(env):
+  """The ``mujoco.MjModel`` that draws ``env`` (its ``mj_model`` or ``sys.mj_model``), or
+  None for an env that has none (a pure-JAX task)."""
+  model = getattr(env, "mj_model", None)
+  if model is None:
+    model = getattr(getattr(env, "sys", None), "mj_model", None)
+  return model
 
 
 def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
@@ -68,14 +111,19 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
   """An unbatched MJX env for task ``name``.
 
   Args:
-    name: one of ``TASKS``.
+    name: a task (``task_spec``).
     settings: ``"tuned"`` (this project's measured choice, the default), ``"brax"`` (the
       solver settings brax ships), or explicit ``SolverSettings``.
     fixed_horizon: on a task that ``terminates``, keep stepping after the agent falls
       (brax's ``terminate_when_unhealthy=False``; the healthy bonus is then paid only while
-      healthy), so every episode runs to the time limit. The standard task is the default.
+      healthy), so every episode runs to the time limit (a task not built in: its
+      termination is ignored, ``external.NoTermination``). The standard task is the default.
+      A task not built in keeps its own solver settings whatever ``settings`` says.
   """
   spec = task_spec(name)
+  if not spec.builtin:
+    from cgail_jax.envs import external
+    return external.make(spec, fixed_horizon)
   if not spec.mjx:
     return spec.constructor()
   if name == "swimmer":
@@ -152,6 +200,7 @@ def wrap_for_training(env: Env, episode_length: int = EPISODE_LENGTH) -> Env:
 
 
 __all__ = [
-    "EPISODE_LENGTH", "PAPER_TASKS", "TASKS", "TaskSpec", "UnknownTaskError", "make", "task_spec",
-    "wrap_for_training", "FinalObsWrapper",
+    "EPISODE_LENGTH", "PAPER_TASKS", "TASKS", "TaskError", "TaskSpec", "UnknownTaskError",
+    "file_name", "make", "mj_model", "recipe_task", "task_spec", "wrap_for_training",
+    "FinalObsWrapper",
 ]
