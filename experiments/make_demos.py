@@ -24,16 +24,19 @@ from cgail_jax.host import cli
 @dataclasses.dataclass
 class Args:
   env: str = "hopper"
-  """Task whose expert (data/experts/<env>/ unless --expert-dir) is rolled out."""
+  """Task whose expert (data/experts/<env>/ unless --expert-dir) is rolled out: a built-in
+  one, playground:<Name> or module:factory (their files: data/experts/<name with ":" as
+  "__">)."""
   episodes: int = 32
-  """Expert episodes of up to 1000 steps."""
+  """Expert episodes of up to the task's time limit (1000 steps unless it says otherwise)."""
   random_episodes: int = 64
   """Episodes of the uniform random policy: the 0 of the normalised score (>= 50)."""
   stochastic: bool = False
   """Sample the expert's Gaussian instead of taking its mean action."""
   expert_dir: Path | None = None
   out: Path | None = None
-  """Demo file (default data/demos/<env>.npz); its sidecar is the same name with .json."""
+  """Demo file (default data/demos/<env>.npz, ":" as "__"); its sidecar is the same name
+  with .json."""
   solver: str = "recorded"
   """MJX solver settings the expert is rolled out under: recorded (the ones it trained
   under, from its expert.json), tuned (the tasks' current ones) or brax."""
@@ -55,7 +58,7 @@ def episodes_from_rollout(out: dict) -> demos.Trajectories:
 
 
 def main(args: Args) -> None:
-  envs.task_spec(args.env)
+  spec = envs.task_spec(args.env)
   if args.episodes < 1:
     raise ValueError("--episodes must be >= 1")
   if args.random_episodes < demos.MIN_RANDOM_EPISODES:
@@ -73,10 +76,12 @@ def main(args: Args) -> None:
   env = envs.make(args.env, settings)
   key_expert, key_random = jax.random.split(jax.random.PRNGKey(args.seed))
   rollout = jax.jit(lambda k: evaluation.rollout_episodes(
-      env, expert.policy_fn(deterministic=not args.stochastic), k, args.episodes))
+      env, expert.policy_fn(deterministic=not args.stochastic), k, args.episodes,
+      spec.episode_length))
   trajectories = episodes_from_rollout(rollout(key_expert))
   random_returns = jax.jit(lambda k: evaluation.evaluate(
-      env, evaluation.random_policy_fn(env.action_size), k, args.random_episodes)[0])(
+      env, evaluation.random_policy_fn(env.action_size), k, args.random_episodes,
+      spec.episode_length)[0])(
           key_random)
   meta = {
       "task": args.env, "solver": recorded or {},

@@ -49,7 +49,7 @@ class Config:
   episode_seed: int = 0
   """Key of the episodes' initial states (the same for the policy and the expert)."""
   max_steps: int = 1000
-  """Steps per episode at most (the task's time limit is 1000)."""
+  """Steps per episode at most (and at most the task's time limit, 1000 unless it says)."""
   fps: float = 25.0
   """Frames per second of the video: every round(1 / (fps * dt))-th step is drawn."""
   width: int = 240
@@ -66,7 +66,8 @@ def main(cfg: Config) -> None:
   if cfg.run is None and cfg.expert is None:
     raise ValueError("nothing to draw: pass --run RUNDIR, --expert DIR or both")
   task = task_of(cfg)
-  if not envs.task_spec(task).mjx:
+  spec = envs.task_spec(task)
+  if not spec.mjx:
     raise render.RenderError(f"task {task} is not simulated by MuJoCo: nothing to draw")
   backend = render.check_gl(cfg.gl)  # before seconds of loading and minutes of compiling
 
@@ -88,15 +89,15 @@ def main(cfg: Config) -> None:
   for label, make_env, policy_fn in episodes:
     env = make_env()
     every = max(1, round(1.0 / (cfg.fps * float(env.dt))))
-    episode = render.rollout(env, policy_fn, key, cfg.max_steps)
-    columns.append(render.frames(env.sys.mj_model, episode, cfg.height, cfg.width, every,
+    episode = render.rollout(env, policy_fn, key, min(cfg.max_steps, spec.episode_length))
+    columns.append(render.frames(envs.mj_model(env), episode, cfg.height, cfg.width, every,
                                  backend))
     labels.append(label)
     print(f"{task} {label}: return {episode.ret:.1f} over {episode.length} steps")
   fps = 1.0 / (every * float(env.dt))
   video = render.panels(columns, labels)
   out = cfg.out or (cfg.run / "render" if cfg.run is not None
-                    else Path("renders") / f"{task}-expert")
+                    else Path("renders") / f"{envs.file_name(task)}-expert")
   out.mkdir(parents=True, exist_ok=True)
   written = [render.write_gif(out / "rollout.gif", video, fps),
              # the moments of the run's episode, which may end long before the expert's

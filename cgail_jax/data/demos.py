@@ -50,7 +50,7 @@ class DemoExistsError(DemoError, FileExistsError):
 
 
 class UnknownDemoTaskError(DemoError, envs.UnknownTaskError):
-  """A task name that is not one of ``envs.TASKS``."""
+  """A task name that ``envs.task_spec`` does not know."""
 
 
 def data_root(override: str | os.PathLike | None = None) -> Path:
@@ -62,9 +62,12 @@ def data_root(override: str | os.PathLike | None = None) -> Path:
 
 def demo_path(task: str, path: str | os.PathLike | None = None,
               data_dir: str | os.PathLike | None = None) -> Path:
-  """Where ``task``'s npz lives: ``path`` if given, else ``<data_dir>/demos/<task>.npz``."""
+  """Where ``task``'s npz lives: ``path`` if given, else
+  ``<data_dir>/demos/<envs.file_name(task)>.npz`` (a built-in task's own name)."""
   _spec(task)
-  return Path(path) if path is not None else data_root(data_dir) / "demos" / f"{task}.npz"
+  if path is not None:
+    return Path(path)
+  return data_root(data_dir) / "demos" / f"{envs.file_name(task)}.npz"
 
 
 def sidecar_path(npz_path: str | os.PathLike) -> Path:
@@ -201,7 +204,7 @@ def read_trajectories(task: str, path: str | os.PathLike | None = None,
     if key in arrays and arrays[key].dtype != dtype:
       raise DemoError(f"{npz}: {key} is {arrays[key].dtype}, expected {np.dtype(dtype)}")
   t = _trajectories_from(arrays, npz)
-  _check_trajectories(t, npz, envs.TASKS[task])
+  _check_trajectories(t, npz, _spec(task))
   if meta.get("num_trajectories", len(t.lengths)) != len(t.lengths):
     raise DemoError(f"{npz}: {len(t.lengths)} trajectories but the sidecar says "
                     f"{meta['num_trajectories']}")
@@ -225,7 +228,7 @@ def _stats(x: np.ndarray) -> tuple[float, float]:
 
 def _sidecar(t: Trajectories, meta: dict, where: Path) -> dict:
   """The sidecar for ``t``: the caller's ``meta`` plus the fields derived from the arrays."""
-  spec = envs.TASKS[meta["task"]]
+  spec = _spec(meta["task"])
   out = dict(meta)
   if not isinstance(out.get("solver"), dict):
     raise DemoError(f"{where}: meta needs 'solver', a dict of the solver settings used")

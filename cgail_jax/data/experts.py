@@ -64,7 +64,8 @@ class Expert:
 
 
 def default_dir(task: str) -> Path:
-  return REPO_ROOT / "data" / "experts" / task
+  """``data/experts/<envs.file_name(task)>`` (a built-in task's own name)."""
+  return REPO_ROOT / "data" / "experts" / envs.file_name(task)
 
 
 def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: RunningStats,
@@ -83,7 +84,7 @@ def save(directory, task: str, config: PPOConfig, policy_params, obs_stats: Runn
 
 
 def load(task: str, directory=None) -> Expert:
-  """Loads the expert for ``task`` (default ``data/experts/<task>/``)."""
+  """Loads the expert for ``task`` (default ``default_dir(task)``)."""
   spec = envs.task_spec(task)
   directory = Path(directory) if directory is not None else default_dir(task)
   meta = checkpoint.read_json(directory / EXPERT_JSON)

@@ -30,10 +30,9 @@ from brax.envs.base import State, Wrapper
 from cgail_jax import envs
 
 PLAYGROUND = "playground:"
-SOURCES = ("tasks come from: the built-in ones ({builtin}); playground:<Name>, MuJoCo "
-           "Playground's control tasks (pip install -e \".[playground]\"); module:factory, "
-           "your own (a function returning a brax-style env, e.g. my_envs:make or "
-           "path/to/my_env.py:make)")
+SOURCES = ("valid tasks: {builtin} (built in), playground:<Name> (MuJoCo Playground's "
+           "control tasks, pip install -e \".[playground]\") or module:factory (your own: a "
+           "function returning a brax-style env, e.g. my_envs:make or path/to/my_env.py:make)")
 RECIPE_TASKS = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d", "pointmass")
 
 _RESOLVED: dict[str, envs.TaskSpec] = {}

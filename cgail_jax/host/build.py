@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -91,8 +92,8 @@ def bc_policy(cfg: RunConfig, ppo_cfg: PPOConfig) -> PPOConfig:
   on their own keep the expert's std floor unless --policy-min-std says otherwise: the
   imitation recipes' floor is for the adversarial learners' exploration."""
   if cfg.algo in ("bc", "dagger") and cfg.policy_min_std is None:
-    return dataclasses.replace(ppo_cfg,
-                               policy_min_std=recipes.EXPERT[cfg.env].config.policy_min_std)
+    expert = recipes.EXPERT[envs.recipe_task(cfg.env)]
+    return dataclasses.replace(ppo_cfg, policy_min_std=expert.config.policy_min_std)
   return ppo_cfg
 
 
@@ -104,7 +105,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData,
   ppo_cfg = recipe.ppo
   smoke = cfg.preset == "smoke"
   # brax computes observation_size by an eager reset (tens of seconds on a CPU): use the spec.
-  obs_size, act_size = envs.TASKS[cfg.env].observation_size, raw_env.action_size
+  spec = envs.task_spec(cfg.env)
+  obs_size, act_size = spec.observation_size, raw_env.action_size
   bc_recipe = cfg.bc_recipe()
   bc = BC.create(BCConfig.from_ppo(bc_policy(cfg, ppo_cfg), batch_size=bc_recipe.batch_size),
                  act_size)
@@ -112,7 +114,7 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData,
                     entropy_weight=bc_recipe.entropy_weight, l2_weight=bc_recipe.l2_weight)
 
   if cfg.algo in ("gail", "cgail", "airl"):
-    ppo = PPO.create(ppo_cfg, envs.wrap_for_training(raw_env), act_size)
+    ppo = PPO.create(ppo_cfg, envs.wrap_for_training(raw_env, spec.episode_length), act_size)
     control = None
     if cfg.generator_control():
       steps = cfg.density_steps or (recipes.SMOKE_DENSITY_STEPS if smoke
@@ -162,8 +164,8 @@ def build(cfg: RunConfig, raw_env, expert_data: demos.ExpertData,
       num_envs=num_envs, rollout_length=dr.rollout_length,
       bc_steps_per_round=dr.bc_steps_per_round,
       capacity=expert_data.num_transitions + rounds * rows, bc=bc.config)
-  dagger = DAgger.create(dagger_cfg, envs.wrap_for_training(raw_env), act_size,
-                         expert.mean_action)
+  dagger = DAgger.create(dagger_cfg, envs.wrap_for_training(raw_env, spec.episode_length),
+                         act_size, expert.mean_action)
   return Algorithm(
       init=dagger.init, step=lambda h, s, k, e: dagger.round_step(h, s, k),
       policy_fn=dagger.policy_fn, hparams=lambda k, alpha=0.0: DAggerHParams(bc_hp),
@@ -200,6 +202,20 @@ def recipe_record(cfg: RunConfig, recipe: recipes.ImitationRecipe | None = None)
           "matmul_precision": recipe.matmul_precision,
           "fixed_horizon": cfg.train_fixed_horizon(recipe),
           "normalize_reward": cfg.train_normalize_reward(recipe)}
+
+
+def recipe_from_record(spec: envs.TaskSpec) -> dict:
+  """config.json's ``recipe_from`` for a task not built in: the built-in task whose
+  recipes it trains with, and why; nothing for a built-in task."""
+  return {} if spec.builtin else {"recipe_from": {"task": spec.recipe_from,
+                                                  "why": spec.recipe_why}}
+
+
+def announce_recipe_from(task: str, spec: envs.TaskSpec) -> None:
+  """One stderr line saying which built-in task's recipes a task not built in trains with."""
+  if not spec.builtin and jax.process_index() == 0:
+    print(f"{task}: not a built-in task; its recipes are {spec.recipe_from}'s "
+          f"({spec.recipe_why})", file=sys.stderr)
 
 
 def from_record(record: dict) -> RunConfig:

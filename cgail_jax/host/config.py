@@ -9,7 +9,7 @@ from typing import Annotated, Literal
 
 import tyro
 
-from cgail_jax import recipes
+from cgail_jax import envs, recipes
 
 ALGOS = ("gail", "cgail", "airl", "bc", "dagger")
 # A field whose docstring says its default: without this tyro adds "(default: None)" to it.
@@ -19,7 +19,9 @@ DEFAULT_IN_DOC = tyro.conf.arg(help_behavior_hint="")
 @dataclasses.dataclass
 class RunConfig:
   env: str = "hopper"
-  """Task: ant, halfcheetah, hopper, swimmer, walker2d or pointmass (a CPU-sized probe)."""
+  """Task: ant, halfcheetah, hopper, swimmer, walker2d, pointmass (a CPU-sized probe),
+  playground:<Name> (MuJoCo Playground's, e.g. playground:CheetahRun) or module:factory (your
+  own env; docs/usage.md)."""
   algo: str = "cgail"
   """gail (k = 0), cgail (controlled GAIL, eq. 31), airl, bc or dagger."""
   k: Annotated[str | None, DEFAULT_IN_DOC] = None
@@ -166,13 +168,13 @@ class RunConfig:
 
   def imitation_recipe(self) -> "recipes.ImitationRecipe":
     """The task's adversarial recipe of kind --recipe, before the other flags."""
-    return recipes.imitation(self.env, self.recipe)
+    return recipes.imitation(envs.recipe_task(self.env), self.recipe)
 
   def bc_recipe(self) -> recipes.BCRecipe:
     """BC's (and DAgger's) settings: the task's ``recipes.BC`` entry, under the flags."""
     flags = {"learning_rate": self.bc_learning_rate, "batch_size": self.bc_batch_size,
              "entropy_weight": self.bc_entropy_weight, "l2_weight": self.bc_l2_weight}
-    return dataclasses.replace(recipes.BC.get(self.env, recipes.BC["hopper"]),
+    return dataclasses.replace(recipes.BC[envs.recipe_task(self.env)],
                                **{k: v for k, v in flags.items() if v is not None})
 
   def generator_control(self) -> bool:

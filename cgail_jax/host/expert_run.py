@@ -19,6 +19,7 @@ import numpy as np
 
 from cgail_jax import envs, evaluation, recipes
 from cgail_jax.data import experts
+from cgail_jax.host import build as build_lib
 from cgail_jax.host import cli, interrupts, loop, rundir, runner
 from cgail_jax.host.config import DEFAULT_IN_DOC
 from cgail_jax.ppo import PPO, PPOConfig, scan_steps
@@ -29,7 +30,9 @@ SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "train_expert.py"
 @dataclasses.dataclass
 class Args:
   env: str = "hopper"
-  """Task: ant, halfcheetah, hopper, swimmer, walker2d or pointmass (a CPU-sized probe)."""
+  """Task: ant, halfcheetah, hopper, swimmer, walker2d, pointmass (a CPU-sized probe),
+  playground:<Name> (MuJoCo Playground's) or module:factory (your own env; its expert
+  recipe is the closest built-in task's, docs/usage.md)."""
   seed: int = 0
   """The run's seed."""
   total_steps: Annotated[int | None, DEFAULT_IN_DOC] = None
@@ -85,9 +88,9 @@ class Args:
 
 
 def build(args: Args):
-  envs.task_spec(args.env)
-  recipe = recipes.EXPERT[args.env]
-  config = recipes.expert_ppo(args.env, args.ppo)
+  task = envs.recipe_task(args.env)
+  recipe = recipes.EXPERT[task]
+  config = recipes.expert_ppo(task, args.ppo)
   if args.num_envs is not None:
     config = dataclasses.replace(config, num_envs=args.num_envs)
   if args.policy_std is not None:
@@ -127,7 +130,7 @@ def main(args: Args) -> None:
     args = dataclasses.replace(Args(**{k: v for k, v in saved["args"].items()}),
                                resume=args.resume, max_seconds=args.max_seconds,
                                save_expert=args.save_expert, force=args.force)
-  envs.task_spec(args.env)
+  spec = envs.task_spec(args.env)
   if args.chunks < 1 or args.eval_episodes < 1:
     raise ValueError("--chunks and --eval-episodes must be >= 1")
   if args.keep not in KEEP:
@@ -147,20 +150,23 @@ def main(args: Args) -> None:
     config = PPOConfig(**fields)
     iters = saved.get("iterations_per_chunk", iters)
   if args.resume is None:
-    out = args.out or Path("runs/experts") / f"{args.env}-s{args.seed}-{cli.timestamp()}"
+    name = envs.file_name(args.env)
+    out = args.out or Path("runs/experts") / f"{name}-s{args.seed}-{cli.timestamp()}"
     record = {"args": {k: (str(v) if isinstance(v, Path) else v)
                        for k, v in dataclasses.asdict(args).items()},
               "ppo_config": dataclasses.asdict(config),
               "ppo_hparams": dataclasses.asdict(hparams),
               "iterations_per_chunk": iters, "commit": commit,
-              "device": cli.device_description()}
+              "device": cli.device_description(), **build_lib.recipe_from_record(spec)}
     run = rundir.RunDir.create(out, record, force=args.force)
   resume_args = (["--save-expert", str(args.save_expert)] if args.save_expert else []) + (
       ["--force"] if args.force and args.save_expert else [])
   resume_command = runner.announce(run, SCRIPT, *resume_args)
+  build_lib.announce_recipe_from(args.env, spec)
 
   raw_env = envs.make(args.env, args.solver)
-  ppo = PPO.create(config, envs.wrap_for_training(raw_env), raw_env.action_size)
+  ppo = PPO.create(config, envs.wrap_for_training(raw_env, spec.episode_length),
+                   raw_env.action_size)
   hp = hparams.as_arrays()
   step = lambda h, s, k: ppo.train_step(h, s, k)
   chunk = jax.jit(scan_steps(step, iters))
@@ -175,7 +181,8 @@ def main(args: Args) -> None:
   def eval_returns(policy_params, obs_stats, key):
     policy = evaluation.gaussian_policy_fn(ppo.actor_critic, policy_params, obs_stats,
                                            obs_clip=config.obs_clip)  # as it trained
-    return evaluation.evaluate(raw_env, policy, key, args.eval_episodes)[0]
+    return evaluation.evaluate(raw_env, policy, key, args.eval_episodes,
+                               spec.episode_length)[0]
 
   chunk_steps = iters * config.steps_per_iteration
   kept = {}  # "last" and "best": host copies of a chunk's policy, as dicts (see _candidate)
@@ -191,7 +198,7 @@ def main(args: Args) -> None:
 
   key = jax.random.PRNGKey(args.seed)
   key, k_init = jax.random.split(key)
-  state = jax.jit(ppo.init, static_argnums=1)(k_init, envs.task_spec(args.env).observation_size)
+  state = jax.jit(ppo.init, static_argnums=1)(k_init, spec.observation_size)
   diverged = None
   try:
     state, key, done = runner.train_chunks(

@@ -26,9 +26,10 @@ import numpy as np
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
 from cgail_jax.host import cli, interrupts, loop, rundir, sharding
-from cgail_jax.host.build import (Algorithm, build, config_record, from_record,
-                                  imitation_recipe, matmul_precision, ppo_setup,
-                                  recipe_changes, recipe_record)
+from cgail_jax.host.build import (Algorithm, announce_recipe_from, build, config_record,
+                                  from_record, imitation_recipe, matmul_precision,
+                                  ppo_setup, recipe_changes, recipe_from_record,
+                                  recipe_record)
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
 from cgail_jax.ppo import PPOConfig, scan_steps
@@ -119,11 +120,13 @@ def chunk_program(alg: Algorithm, iterations: int):
       in_axes=(0, 0, 0, None)))
 
 
-def eval_program(alg: Algorithm, env, episodes: int):
+def eval_program(alg: Algorithm, env, episodes: int,
+                 episode_length: int = envs.EPISODE_LENGTH):
   """Deterministic evaluation of every run of a sweep, jitted: (state, key) -> returns
   float32 [runs, episodes] on the standard task ``env``."""
   return jax.jit(jax.vmap(
-      lambda s, k: evaluation.evaluate(env, alg.policy_fn(s), k, episodes)[0],
+      lambda s, k: evaluation.evaluate(env, alg.policy_fn(s), k, episodes,
+                                       episode_length)[0],
       in_axes=(0, None)))
 
 
@@ -234,6 +237,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
   if cfg.algo in ("gail", "cgail", "airl"):
     check_num_envs(imitation_recipe(cfg).ppo, cfg.num_envs is not None)
   warn_outside_theory(cfg)
+  announce_recipe_from(cfg.env, spec)
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
@@ -252,7 +256,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
     out = cfg.out
     if out is None:  # on several hosts process 0's clock names it, or each would pick its own
       stamp = cli.timestamp(float(sharding.broadcast(np.float64(time.time()))))
-      out = Path("runs") / f"{cfg.env}-{cfg.algo}-{stamp}"
+      out = Path("runs") / f"{envs.file_name(cfg.env)}-{cfg.algo}-{stamp}"
     run_dir = rundir.RunDir.create(out, {
         "args": config_record(cfg), "recipe": recipe_record(cfg), "runs": labels,
         "iterations_per_chunk": iters,
@@ -260,7 +264,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": commit,
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
         "normalize_reward": cfg.train_normalize_reward(),
-        "solver": solver_record(cfg.env),
+        "solver": solver_record(cfg.env), **recipe_from_record(spec),
         "device": cli.device_description()}, force=cfg.force)
   resume_command = announce(run_dir, RUN_SCRIPT)
 
@@ -275,7 +279,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
     state, metrics = chunk(hparams, state, split[:, 1], expert_data)
     return state, split[:, 0], jax.tree.map(lambda x: x[:len(pairs)], metrics)
 
-  eval_all = eval_program(alg, raw_env, cfg.eval_episodes)
+  eval_all = eval_program(alg, raw_env, cfg.eval_episodes, spec.episode_length)
 
   def scored(state, key):
     """Every run's episode returns, their means and normalised scores, padding dropped."""

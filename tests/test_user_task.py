@@ -1,0 +1,101 @@
+"""A user's own MJX task named by ``module:factory`` (``tests/user_env.py``): its spec is read
+from the env, its recipes are the closest built-in task's (and say so), and every command
+runs on it end to end: expert training, demos, C-GAIL (``--preset smoke``) and render. Bad
+names and factories are one line and exit 2."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cgail_jax import envs, recipes
+from cgail_jax.data import demos, experts
+from cgail_jax.host import cli, runner
+from cgail_jax.host.config import RunConfig
+from test_train_expert import ROOT, load_script
+
+TASK = "tests.user_env:make"
+
+
+def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
+  spec = envs.task_spec(TASK)
+  assert (spec.observation_size, spec.action_size, spec.episode_length) == (2, 1, 50)
+  assert (spec.builtin, spec.mjx, spec.terminates, spec.never_terminates) == (
+      False, True, True, False)  # termination left unsaid: it may terminate
+  assert envs.recipe_task(TASK) == "hopper"
+  assert envs.recipe_task("tests.user_env:make_never_terminating") == "halfcheetah"
+  assert envs.recipe_task("tests.user_env:make_walker_like") == "walker2d"
+  assert envs.task_spec("tests.user_env:make_never_terminating").never_terminates
+  assert RunConfig(env=TASK).imitation_recipe() == recipes.IMITATION["hopper"]
+  # its files never take a shipped task's name
+  assert envs.file_name(TASK) == "tests.user_env__make"
+  assert demos.demo_path(TASK).name == "tests.user_env__make.npz"
+  assert experts.default_dir(TASK).name == "tests.user_env__make"
+  assert envs.file_name("hopper") == "hopper" and envs.recipe_task("hopper") == "hopper"
+
+
+@pytest.mark.parametrize("name, message", [
+    ("nope", "unknown task 'nope'; valid tasks: ant, halfcheetah, hopper, pointmass, "
+             "swimmer, walker2d (built in), playground:<Name>"),
+    ("no_such_module:make", "no_such_module:make: cannot import 'no_such_module' "
+                            "(ModuleNotFoundError"),
+    ("tests.user_env:nothing", "tests.user_env:nothing: tests.user_env has no callable "
+                               "'nothing'"),
+    ("tests.user_env:make_raising", "tests.user_env:make_raising: the factory raised "
+                                    "RuntimeError: no licence for this simulator"),
+    ("tests.user_env:make_not_an_env", "the factory returned dict, which has no reset or "
+                                       "step: a brax-style env is needed"),
+    ("tests.user_env:make_dict_observations", "observation_size must be an int >= 1, got "
+                                              "{'state': (2,)}"),
+])
+def test_bad_names_and_factories_are_one_line_and_exit_2(tmp_path, capsys, name, message):
+  code = cli.guarded(lambda: runner.run(RunConfig(env=name, out=tmp_path / "run")))
+  err = capsys.readouterr().err.strip().splitlines()
+  assert code == cli.EXIT_USAGE and len(err) == 1, err
+  assert err[0].startswith(f"error: {name if ':' in name else 'unknown'}") and message in err[0], err
+  assert not (tmp_path / "run").exists()
+
+
+def test_expert_demos_cgail_and_render_end_to_end(tmp_path, capsys):
+  train_expert, make_demos = load_script(), load_script("experiments/make_demos.py",
+                                                        "make_demos")
+  expert_dir, npz = tmp_path / "expert", tmp_path / "demos" / "mine.npz"
+  args = train_expert.Args(env=TASK, num_envs=8, total_steps=2 * 640, chunks=1,
+                           eval_episodes=4, out=tmp_path / "expert_run",
+                           save_expert=expert_dir)
+  assert cli.guarded(lambda: train_expert.main(args)) == 0
+  assert "not a built-in task; its recipes are hopper's (the rule: it may terminate)" in (
+      capsys.readouterr().err)
+  record = json.loads((tmp_path / "expert_run" / "config.json").read_text())
+  assert record["recipe_from"] == {"task": "hopper", "why": "the rule: it may terminate"}
+  assert json.loads((expert_dir / "expert.json").read_text())["solver_settings"] is None
+
+  demo_args = make_demos.Args(env=TASK, episodes=4, random_episodes=50,
+                              expert_dir=expert_dir, out=npz)
+  assert cli.guarded(lambda: make_demos.main(demo_args)) == 0
+  trajectories, _ = demos.read_trajectories(TASK, npz)
+  assert trajectories.obs.shape[1] == 2 and trajectories.acts.shape[1] == 1
+  assert trajectories.lengths.max() <= 50  # the task's own time limit
+  # made again without --force: refused, the file kept
+  before = npz.read_bytes()
+  assert cli.guarded(lambda: make_demos.main(demo_args)) == cli.EXIT_USAGE
+  assert npz.read_bytes() == before
+
+  path = runner.run(RunConfig(env=TASK, preset="smoke", demos=npz, chunks=1,
+                              eval_episodes=4, out=tmp_path / "run"))
+  config = json.loads((path / "config.json").read_text())
+  assert config["recipe_from"]["task"] == "hopper" and config["solver"] is None
+  result = json.loads((path / "eval.json").read_text())["runs"][0]
+  assert np.isfinite(result["normalized_score"])
+
+  render_script = load_script("experiments/render.py", "render_script")
+  from cgail_jax import render
+  try:
+    render.check_gl()
+  except render.RenderError as e:
+    pytest.skip(f"no offscreen OpenGL here: {e}")
+  out = tmp_path / "render"
+  cfg = render_script.Config(run=path, expert=expert_dir, out=out, mp4=False, width=64,
+                             height=48, fps=5.0)
+  assert render_script.guarded(cfg) == 0
+  assert (out / "rollout.gif").stat().st_size > 0 and (out / "rollout_strip.png").exists()
