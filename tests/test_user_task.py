@@ -99,3 +99,13 @@ def test_expert_demos_cgail_and_render_end_to_end(tmp_path, capsys):
                              height=48, fps=5.0)
   assert render_script.guarded(cfg) == 0
   assert (out / "rollout.gif").stat().st_size > 0 and (out / "rollout_strip.png").exists()
+
+
+def test_missing_demos_of_a_new_task_say_how_to_make_them(tmp_path, capsys):
+  code = cli.guarded(lambda: runner.run(RunConfig(env=TASK, preset="smoke",
+                                                  demos=tmp_path / "none.npz")))
+  err = capsys.readouterr().err.strip().splitlines()
+  assert code == cli.EXIT_USAGE
+  assert err[-1] == (f"error: {tmp_path / 'none.npz'}: no such demo file; make them: "
+                     f"experiments/train_expert.py --env {TASK} --save-expert DIR, then "
+                     f"experiments/make_demos.py --env {TASK} --expert-dir DIR")

@@ -54,7 +54,7 @@ def load(name: str, registry=None) -> "PlaygroundEnv":
   overrides = {"impl": "jax"} if "impl" in config else {}
   env = registry.load(name, config_overrides=overrides)
   return PlaygroundEnv(env, registry.mjx_env.State, name,
-                       episode_length=int(config.episode_length),
+                       episode_length=int(config["episode_length"]),
                        action_repeat=int(config.get("action_repeat", 1)))
 
 

@@ -218,6 +218,15 @@ def announce_recipe_from(task: str, spec: envs.TaskSpec) -> None:
           f"({spec.recipe_why})", file=sys.stderr)
 
 
+def check_demos(task: str, spec: envs.TaskSpec, path) -> None:
+  """A task not built in has no shipped demos: a missing file's line says how to make them."""
+  where = demos.demo_path(task, path)
+  if not spec.builtin and not where.is_file():
+    raise demos.DemoError(
+        f"{where}: no such demo file; make them: experiments/train_expert.py --env {task} "
+        f"--save-expert DIR, then experiments/make_demos.py --env {task} --expert-dir DIR")
+
+
 def from_record(record: dict) -> RunConfig:
   """The RunConfig of a config.json's ``args`` (``config_record``); unknown keys dropped."""
   fields = {f.name: f for f in dataclasses.fields(RunConfig)}

@@ -26,10 +26,10 @@ import numpy as np
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
 from cgail_jax.host import cli, interrupts, loop, rundir, sharding
-from cgail_jax.host.build import (Algorithm, announce_recipe_from, build, config_record,
-                                  from_record, imitation_recipe, matmul_precision,
-                                  ppo_setup, recipe_changes, recipe_from_record,
-                                  recipe_record)
+from cgail_jax.host.build import (Algorithm, announce_recipe_from, build, check_demos,
+                                  config_record, from_record, imitation_recipe,
+                                  matmul_precision, ppo_setup, recipe_changes,
+                                  recipe_from_record, recipe_record)
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
 from cgail_jax.ppo import PPOConfig, scan_steps
@@ -238,6 +238,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
     check_num_envs(imitation_recipe(cfg).ppo, cfg.num_envs is not None)
   warn_outside_theory(cfg)
   announce_recipe_from(cfg.env, spec)
+  check_demos(cfg.env, spec, cfg.demos)
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
