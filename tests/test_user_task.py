@@ -27,6 +27,10 @@ def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
   assert envs.recipe_task("tests.user_env:make_walker_like") == "walker2d"
   assert envs.task_spec("tests.user_env:make_never_terminating").never_terminates
   assert RunConfig(env=TASK).imitation_recipe() == recipes.IMITATION["hopper"]
+  assert RunConfig(env=TASK, recipe_from="swimmer").imitation_recipe() == (
+      recipes.IMITATION["swimmer"])
+  assert RunConfig(env=TASK, recipe_from="swimmer").bc_recipe() == recipes.BC["swimmer"]
+  assert envs.recipe_origin(TASK, "ant") == ("ant", "--recipe-from")
   # its files never take a shipped task's name
   assert envs.file_name(TASK) == "tests.user_env__make"
   assert demos.demo_path(TASK).name == "tests.user_env__make.npz"
@@ -47,12 +51,18 @@ def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
                                        "step: a brax-style env is needed"),
     ("tests.user_env:make_dict_observations", "observation_size must be an int >= 1, got "
                                               "{'state': (2,)}"),
+    ("hopper --recipe-from ant", "--recipe-from ant: hopper is built in and trains with its "
+                                 "own recipes"),
+    (TASK + " --recipe-from humanoid", "--recipe-from must be one of ant, halfcheetah, "
+                                       "hopper, swimmer, walker2d, pointmass, got 'humanoid'"),
 ])
 def test_bad_names_and_factories_are_one_line_and_exit_2(tmp_path, capsys, name, message):
-  code = cli.guarded(lambda: runner.run(RunConfig(env=name, out=tmp_path / "run")))
+  name, _, recipe_from = name.partition(" --recipe-from ")
+  code = cli.guarded(lambda: runner.run(RunConfig(env=name, recipe_from=recipe_from or None,
+                                                  out=tmp_path / "run")))
   err = capsys.readouterr().err.strip().splitlines()
   assert code == cli.EXIT_USAGE and len(err) == 1, err
-  assert err[0].startswith(f"error: {name if ':' in name else 'unknown'}") and message in err[0], err
+  assert err[0].startswith("error: ") and message in err[0], err
   assert not (tmp_path / "run").exists()
 
 

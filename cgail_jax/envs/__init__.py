@@ -91,10 +91,24 @@ def file_name(task: str) -> str:
   return re.sub(r"[^A-Za-z0-9._-]", "_", task.replace(":", "__")).lstrip(".") or "_"
 
 
-def recipe_task(task: str) -> str:
-  """The task of ``recipes.py`` whose recipes ``task`` trains with: its own if built in."""
+def recipe_origin(task: str, override: str | None = None) -> tuple[str, str]:
+  """(the task of ``recipes.py`` whose recipes ``task`` trains with, why that one): its own
+  if built in; else ``override`` (``--recipe-from``) if given, else its spec's. A
+  ``TaskError`` for an override on a built-in task, or one that names no built-in task."""
   spec = task_spec(task)
-  return task if spec.builtin else spec.recipe_from
+  if override is None:
+    return (task, "built in") if spec.builtin else (spec.recipe_from, spec.recipe_why)
+  if spec.builtin:
+    raise TaskError(f"--recipe-from {override}: {task} is built in and trains with its own "
+                    "recipes")
+  if override not in TASKS:
+    raise TaskError(f"--recipe-from must be one of {', '.join(TASKS)}, got {override!r}")
+  return override, "--recipe-from"
+
+
+def recipe_task(task: str, override: str | None = None) -> str:
+  """The task of ``recipes.py`` whose recipes ``task`` trains with (``recipe_origin``)."""
+  return recipe_origin(task, override)[0]
 
 
 def mj_model(env):
@@ -201,6 +215,6 @@ def wrap_for_training(env: Env, episode_length: int = EPISODE_LENGTH) -> Env:
 
 __all__ = [
     "EPISODE_LENGTH", "PAPER_TASKS", "TASKS", "TaskError", "TaskSpec", "UnknownTaskError",
-    "file_name", "make", "mj_model", "recipe_task", "task_spec", "wrap_for_training",
+    "file_name", "make", "mj_model", "recipe_origin", "recipe_task", "task_spec", "wrap_for_training",
     "FinalObsWrapper",
 ]

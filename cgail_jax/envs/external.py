@@ -11,7 +11,8 @@ say more in optional attributes, read once when the task is first named:
 * ``terminates`` (bool): True if an episode may end before the time limit, False if only
   the time limit ends one; absent, the task is taken to possibly terminate;
 * ``recipe_from`` (a built-in task): whose recipes (``recipes.py``) it trains with; absent,
-  hopper's for a task that may terminate, halfcheetah's for one that never does.
+  hopper's for a task that may terminate, halfcheetah's for one that never does. The
+  commands' ``--recipe-from T`` overrides it.
 
 The env is built once per process and shared by every ``envs.make`` of the task.
 """
@@ -33,7 +34,6 @@ PLAYGROUND = "playground:"
 SOURCES = ("valid tasks: {builtin} (built in), playground:<Name> (MuJoCo Playground's "
            "control tasks, pip install -e \".[playground]\") or module:factory (your own: a "
            "function returning a brax-style env, e.g. my_envs:make or path/to/my_env.py:make)")
-RECIPE_TASKS = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d", "pointmass")
 
 _RESOLVED: dict[str, envs.TaskSpec] = {}
 _ENVS: dict[str, object] = {}
@@ -126,10 +126,10 @@ def spec_of(name: str, env) -> envs.TaskSpec:
     recipe_from = "hopper" if may_terminate else "halfcheetah"
     why = ("the rule: it may terminate" if may_terminate
            else "the rule: it never terminates")
-  elif recipe_from in RECIPE_TASKS:
+  elif recipe_from in envs.TASKS:
     why = "its recipe_from"
   else:
-    raise envs.TaskError(f"{name}: recipe_from must be one of {', '.join(RECIPE_TASKS)}, "
+    raise envs.TaskError(f"{name}: recipe_from must be one of {', '.join(envs.TASKS)}, "
                          f"got {recipe_from!r}")
   why = getattr(env, "recipe_why", why)  # an adapter's own reason (playground.py's)
   return envs.TaskSpec(

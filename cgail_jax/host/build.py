@@ -92,7 +92,7 @@ def bc_policy(cfg: RunConfig, ppo_cfg: PPOConfig) -> PPOConfig:
   on their own keep the expert's std floor unless --policy-min-std says otherwise: the
   imitation recipes' floor is for the adversarial learners' exploration."""
   if cfg.algo in ("bc", "dagger") and cfg.policy_min_std is None:
-    expert = recipes.EXPERT[envs.recipe_task(cfg.env)]
+    expert = recipes.EXPERT[cfg.recipe_task()]
     return dataclasses.replace(ppo_cfg, policy_min_std=expert.config.policy_min_std)
   return ppo_cfg
 
@@ -204,18 +204,20 @@ def recipe_record(cfg: RunConfig, recipe: recipes.ImitationRecipe | None = None)
           "normalize_reward": cfg.train_normalize_reward(recipe)}
 
 
-def recipe_from_record(spec: envs.TaskSpec) -> dict:
+def recipe_from_record(task: str, override: str | None = None) -> dict:
   """config.json's ``recipe_from`` for a task not built in: the built-in task whose
-  recipes it trains with, and why; nothing for a built-in task."""
-  return {} if spec.builtin else {"recipe_from": {"task": spec.recipe_from,
-                                                  "why": spec.recipe_why}}
+  recipes it trains with, and why (``envs.recipe_origin``); nothing for a built-in task."""
+  if envs.task_spec(task).builtin:
+    return {}
+  base, why = envs.recipe_origin(task, override)
+  return {"recipe_from": {"task": base, "why": why}}
 
 
-def announce_recipe_from(task: str, spec: envs.TaskSpec) -> None:
+def announce_recipe_from(task: str, override: str | None = None) -> None:
   """One stderr line saying which built-in task's recipes a task not built in trains with."""
-  if not spec.builtin and jax.process_index() == 0:
-    print(f"{task}: not a built-in task; its recipes are {spec.recipe_from}'s "
-          f"({spec.recipe_why})", file=sys.stderr)
+  if not envs.task_spec(task).builtin and jax.process_index() == 0:
+    base, why = envs.recipe_origin(task, override)
+    print(f"{task}: not a built-in task; its recipes are {base}'s ({why})", file=sys.stderr)
 
 
 def check_demos(task: str, spec: envs.TaskSpec, path) -> None:

@@ -39,6 +39,10 @@ class RunConfig:
   """Seeds per (k, alpha) (seed, seed+1, ...), vmapped in the same program."""
   seed: int = 0
   """First seed."""
+  recipe_from: Annotated[str | None, DEFAULT_IN_DOC] = None
+  """A task not built in: the built-in task whose recipes (imitation, BC) it trains with
+  (default: the env's recipe_from, else hopper's if it may terminate, halfcheetah's if it
+  never does; docs/usage.md)."""
   recipe: Literal["scratch", "warm"] = "scratch"
   """The adversarial learners' recipe (gail, cgail, airl): scratch, from a fresh policy as
   the paper trains; warm, the BC-warm-started recipes of Ant, HalfCheetah and Walker2d
@@ -168,13 +172,17 @@ class RunConfig:
 
   def imitation_recipe(self) -> "recipes.ImitationRecipe":
     """The task's adversarial recipe of kind --recipe, before the other flags."""
-    return recipes.imitation(envs.recipe_task(self.env), self.recipe)
+    return recipes.imitation(self.recipe_task(), self.recipe)
+
+  def recipe_task(self) -> str:
+    """The built-in task whose recipes this task trains with (``envs.recipe_origin``)."""
+    return envs.recipe_task(self.env, self.recipe_from)
 
   def bc_recipe(self) -> recipes.BCRecipe:
     """BC's (and DAgger's) settings: the task's ``recipes.BC`` entry, under the flags."""
     flags = {"learning_rate": self.bc_learning_rate, "batch_size": self.bc_batch_size,
              "entropy_weight": self.bc_entropy_weight, "l2_weight": self.bc_l2_weight}
-    return dataclasses.replace(recipes.BC[envs.recipe_task(self.env)],
+    return dataclasses.replace(recipes.BC[self.recipe_task()],
                                **{k: v for k, v in flags.items() if v is not None})
 
   def generator_control(self) -> bool:

@@ -33,6 +33,9 @@ class Args:
   """Task: ant, halfcheetah, hopper, swimmer, walker2d, pointmass (a CPU-sized probe),
   playground:<Name> (MuJoCo Playground's) or module:factory (your own env; its expert
   recipe is the closest built-in task's, docs/usage.md)."""
+  recipe_from: Annotated[str | None, DEFAULT_IN_DOC] = None
+  """A task not built in: the built-in task whose expert recipe it trains with (default: the
+  env's recipe_from, else hopper's if it may terminate, halfcheetah's if it never does)."""
   seed: int = 0
   """The run's seed."""
   total_steps: Annotated[int | None, DEFAULT_IN_DOC] = None
@@ -88,7 +91,7 @@ class Args:
 
 
 def build(args: Args):
-  task = envs.recipe_task(args.env)
+  task = envs.recipe_task(args.env, args.recipe_from)
   recipe = recipes.EXPERT[task]
   config = recipes.expert_ppo(task, args.ppo)
   if args.num_envs is not None:
@@ -157,12 +160,13 @@ def main(args: Args) -> None:
               "ppo_config": dataclasses.asdict(config),
               "ppo_hparams": dataclasses.asdict(hparams),
               "iterations_per_chunk": iters, "commit": commit,
-              "device": cli.device_description(), **build_lib.recipe_from_record(spec)}
+              "device": cli.device_description(),
+              **build_lib.recipe_from_record(args.env, args.recipe_from)}
     run = rundir.RunDir.create(out, record, force=args.force)
   resume_args = (["--save-expert", str(args.save_expert)] if args.save_expert else []) + (
       ["--force"] if args.force and args.save_expert else [])
   resume_command = runner.announce(run, SCRIPT, *resume_args)
-  build_lib.announce_recipe_from(args.env, spec)
+  build_lib.announce_recipe_from(args.env, args.recipe_from)
 
   raw_env = envs.make(args.env, args.solver)
   ppo = PPO.create(config, envs.wrap_for_training(raw_env, spec.episode_length),

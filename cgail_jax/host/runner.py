@@ -237,7 +237,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
   if cfg.algo in ("gail", "cgail", "airl"):
     check_num_envs(imitation_recipe(cfg).ppo, cfg.num_envs is not None)
   warn_outside_theory(cfg)
-  announce_recipe_from(cfg.env, spec)
+  announce_recipe_from(cfg.env, cfg.recipe_from)
   check_demos(cfg.env, spec, cfg.demos)
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
@@ -265,7 +265,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, c
         "demos": str(demos.demo_path(cfg.env, cfg.demos)), "commit": commit,
         "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
         "normalize_reward": cfg.train_normalize_reward(),
-        "solver": solver_record(cfg.env), **recipe_from_record(spec),
+        "solver": solver_record(cfg.env), **recipe_from_record(cfg.env, cfg.recipe_from),
         "device": cli.device_description()}, force=cfg.force)
   resume_command = announce(run_dir, RUN_SCRIPT)
 
