@@ -5,6 +5,8 @@ names and factories are one line and exit 2."""
 
 import json
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -119,3 +121,25 @@ def test_missing_demos_of_a_new_task_say_how_to_make_them(tmp_path, capsys):
   assert err[-1] == (f"error: {tmp_path / 'none.npz'}: no such demo file; make them: "
                      f"experiments/train_expert.py --env {TASK} --save-expert DIR, then "
                      f"experiments/make_demos.py --env {TASK} --expert-dir DIR")
+
+
+def test_a_factory_in_a_file_and_its_fixed_horizon(tmp_path, capsys):
+  # a pure-JAX env (the probe's point mass, which leaves its box when pushed) from a file
+  (tmp_path / "my_env.py").write_text(
+      "from cgail_jax.envs.probe import PointMass\n\n"
+      "def make():\n  env = PointMass(dim=1, max_step=1.0)\n  env.episode_length = 7\n"
+      "  return env\n")
+  name = f"{tmp_path / 'my_env.py'}:make"
+  spec = envs.task_spec(name)
+  assert (spec.observation_size, spec.action_size, spec.episode_length, spec.mjx) == (
+      1, 1, 7, False)  # no MjModel: nothing to draw
+  assert spec.terminates and envs.recipe_task(name) == "hopper"
+  push = jnp.ones(1)
+  standard, train = envs.make_eval_and_train(name, fixed_horizon=True)
+  s, t = standard.reset(jax.random.PRNGKey(0)), train.reset(jax.random.PRNGKey(0))
+  dones = []
+  for _ in range(4):  # out of the box (|x| > 2) by the third push from x in [-1, 1]
+    s, t = standard.step(s, push), train.step(t, push)
+    dones.append((float(s.done), float(t.done)))
+  assert dones[-1] == (1.0, 0.0) and all(d == 0.0 for _, d in dones)
+  np.testing.assert_allclose(t.obs, s.obs)  # the same steps, only done dropped
