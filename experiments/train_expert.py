@@ -2,6 +2,8 @@
 
   python experiments/train_expert.py --env hopper
   python experiments/train_expert.py --env hopper --save-expert data/experts/hopper
+  python experiments/train_expert.py --env playground:CheetahRun   # recipe: halfcheetah's
+  python experiments/train_expert.py --env my_envs:make --recipe-from walker2d
   python experiments/train_expert.py --env hopper --resume runs/experts/hopper-s0-...
 """
 

@@ -2,7 +2,7 @@
 registry (its sizes, time limit and recipe come from the task's config; its steps are the
 task's own; tasks that do not fit are refused in one line), the one line when the extra is
 absent, and, where ``.[playground]`` is installed, a real task through train_expert,
-make_demos and ``run.py --preset smoke``."""
+make_demos, ``run.py --preset smoke`` and render."""
 
 import builtins
 import dataclasses
@@ -152,3 +152,13 @@ def test_a_playground_task_runs_expert_demos_and_run_py_smoke(tmp_path):
   assert done.returncode == 0, done.stderr[-2000:]
   assert "its recipes are halfcheetah's (the rule: it never terminates)" in done.stderr
   assert (tmp_path / "run" / "eval.json").is_file()
+  from cgail_jax import render
+  try:
+    render.check_gl()
+  except render.RenderError as e:
+    pytest.skip(f"no offscreen OpenGL here: {e}")
+  render_script = load_script("experiments/render.py", "render_script")
+  out = tmp_path / "render"
+  assert render_script.guarded(render_script.Config(
+      expert=expert, out=out, mp4=False, max_steps=20, width=64, height=48)) == 0
+  assert (out / "rollout_strip.png").is_file()
