@@ -7,6 +7,7 @@ make_demos, ``run.py --preset smoke`` and render."""
 import builtins
 import dataclasses
 import importlib.util
+import os
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -148,7 +149,9 @@ def test_a_playground_task_runs_expert_demos_and_run_py_smoke(tmp_path):
   done = subprocess.run(
       [sys.executable, str(ROOT / "experiments" / "run.py"), "--env", task, "--preset",
        "smoke", "--demos", str(npz), "--chunks", "1", "--eval-episodes", "2", "--out",
-       str(tmp_path / "run")], capture_output=True, text=True, timeout=600)
+       str(tmp_path / "run")], capture_output=True, text=True, timeout=600,
+      env={**os.environ, "PYTHONPATH": os.pathsep.join(  # this checkout's package
+          [str(ROOT), os.environ.get("PYTHONPATH", "")])})
   assert done.returncode == 0, done.stderr[-2000:]
   assert "its recipes are halfcheetah's (the rule: it never terminates)" in done.stderr
   assert (tmp_path / "run" / "eval.json").is_file()

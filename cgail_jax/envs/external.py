@@ -39,9 +39,9 @@ _RESOLVED: dict[str, envs.TaskSpec] = {}
 _ENVS: dict[str, object] = {}
 
 
-def unknown(name: str, why: str = "unknown task") -> envs.UnknownTaskError:
-  return envs.UnknownTaskError(
-      f"{why} {name!r}; " + SOURCES.format(builtin=", ".join(sorted(envs.TASKS))))
+def sources() -> str:
+  """Where task names come from, for the line of a name that is none of them."""
+  return SOURCES.format(builtin=", ".join(sorted(envs.TASKS)))
 
 
 def resolve(name: str) -> envs.TaskSpec:
@@ -54,7 +54,7 @@ def resolve(name: str) -> envs.TaskSpec:
   elif name.count(":") == 1 and all(part.strip() for part in name.split(":")):
     env = call_factory(name)
   else:
-    raise unknown(name)
+    raise envs.UnknownTaskError(f"unknown task {name!r}; {sources()}")
   spec = spec_of(name, env)
   _ENVS[name], _RESOLVED[name] = env, spec
   return spec
@@ -67,7 +67,7 @@ def call_factory(name: str):
     module = _import(module_name)
   except Exception as e:  # noqa: BLE001 -- the user's module may raise anything on import
     raise envs.TaskError(f"{name}: cannot import {module_name!r} ({_line(e)}); "
-                         + SOURCES.format(builtin=", ".join(sorted(envs.TASKS)))) from None
+                         f"{sources()}") from None
   factory = getattr(module, attribute, None)
   if not callable(factory):
     raise envs.TaskError(f"{name}: {module_name} has no callable {attribute!r}")
