@@ -165,6 +165,7 @@ def test_a_process_killed_while_writing_a_checkpoint_resumes_from_the_one_before
 def test_a_second_signal_stops_at_once_naming_the_last_checkpoint(tmp_path, capsys):
   run = rundir.RunDir.create(tmp_path / "run", {})
   command = ["python", "experiments/run.py", "--resume", str(run.path)]
+  before = signal.getsignal(signal.SIGINT)  # SIG_IGN where the suite runs in the background
 
   def main():
     interrupts.watch(run.path, command, 4)
@@ -177,7 +178,7 @@ def test_a_second_signal_stops_at_once_naming_the_last_checkpoint(tmp_path, caps
   err = capsys.readouterr().err.strip().splitlines()
   assert err[-1] == ("SIGINT: stopped during the chunk after chunk 4, whose checkpoint is "
                      f"kept; resume with: python experiments/run.py --resume {run.path}")
-  assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # handlers restored
+  assert signal.getsignal(signal.SIGINT) == before  # handlers restored
 
 
 def test_a_signal_before_the_loop_stops_at_once(capsys):
