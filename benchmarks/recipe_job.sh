@@ -24,7 +24,8 @@
 # PLAN h: plan f's HalfCheetah and Walker2d programs alone, four side by side (in plan f
 #   seven programs left them one chunk or none), learning rate 3e-4, 20 chunks.
 # PLAN o: one program alone on the card per task of TASKS (default: halfcheetah walker2d),
-#   one after another (side by side, plan h's ran at ~40,000 env steps a second each):
+#   one after another (side by side, plan h's programs slowed each other:
+#   benchmarks/results/recipe_job_f-2026-12-24-NVIDIA_H200.md):
 #   HalfCheetah under brax's PPO, Walker2d with the std floor 0.2, both at 2048 x 10, a
 #   gradient penalty of weight 0 (off) or 10 crossed with learning rates 3e-4 and 1e-4,
 #   2 seeds, 3e7 steps in 30 chunks.
@@ -39,10 +40,12 @@ seconds=$1 out=$2 plan=${3:-t}
 mkdir -p "$out" || exit 2
 out=$(cd "$out" && pwd)
 cd "$(dirname "$0")/.."
-share=0.9  # of the card's memory a process takes; plan s runs seven programs
-[ "$plan" = s ] || [ "$plan" = f ] && share=0.12
-[ "$plan" = g ] && share=0.14
-[ "$plan" = h ] && share=0.2
+case $plan in  # the share of the card's memory a process takes: plans s and f run seven
+  s|f) share=0.12 ;;
+  g) share=0.14 ;;
+  h) share=0.2 ;;
+  *) share=0.9 ;;
+esac
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"  # the search tables this job writes are the ones newer than this

@@ -145,9 +145,8 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
 # Swimmer; on Ant it made every row worse (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
-    # brax's PPO choices (its expert's) at 2048 envs x 10 steps (JaxIRL's iteration): from a
-    # fresh policy GAIL rose to 0.83 by 1.8e7 steps where the 256-env iteration reached 0.70
-    # by 8e6 in more wall time (benchmarks/results/recipe_job_f-2026-12-24-NVIDIA_H200.md)
+    # brax's PPO choices (its expert's) at 2048 envs x 10 steps: from a fresh policy it
+    # learned fastest of those searched, in env steps and seconds (docs/recipes.md)
     "ant": _from_expert("ant", 20_000_000, num_envs=2048, unroll_length=10, num_unrolls=1,
                         **BRAX_PPO),
     "halfcheetah": _from_expert("halfcheetah", 10_000_000),
