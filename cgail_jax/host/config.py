@@ -208,8 +208,7 @@ class RunConfig:
       raise ValueError(f"--alpha {self.alpha}: the generator controller runs with "
                        f"--algo cgail only (got --algo {self.algo}); use --alpha 0")
     for name in ("seeds", "chunks", "eval_episodes", "eval_points", "disc_updates",
-                 "disc_batch_size",
-                 "bc_batch_size", "dagger_rounds_steps"):
+                 "disc_batch_size", "bc_batch_size", "dagger_rounds_steps"):
       if getattr(self, name) is not None and getattr(self, name) < 1:
         raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
     if self.total_steps is not None and self.total_steps < 1:

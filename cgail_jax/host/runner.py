@@ -304,7 +304,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     for label, m, n in zip(labels, means, norm):
       row[f"eval/return[{label}]"] = float(m)
       row[f"eval/normalized_score[{label}]"] = float(n)
-    evaluate.last, evaluate.at = (returns, norm), chunk_index
+    evaluate.last = (returns, norm)
     return row
 
   warm = cfg.algo in ("gail", "cgail", "airl") and imitation_recipe(cfg).init_from_bc
@@ -319,9 +319,10 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
       started=began, desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
       summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS))
-  if getattr(evaluate, "seen", None) not in (None, getattr(evaluate, "at", None)):
+  seen = getattr(evaluate, "seen", None)  # the last chunk this session ran
+  if seen is not None and seen not in at:
     # stopped early after a chunk --eval-points left out: evaluate it, fill its row
-    rundir.fill_last_row(run_dir.path, evaluate(state, evaluate.seen, always=True))
+    rundir.fill_last_row(run_dir.path, evaluate(state, seen, always=True))
   if not hasattr(evaluate, "last"):
     evaluate(state, done, always=True)
   returns, norm = evaluate.last
