@@ -23,12 +23,14 @@
 #   entropy costs each.
 # PLAN h: plan f's HalfCheetah and Walker2d programs alone, four side by side (in plan f
 #   seven programs left them one chunk or none), learning rate 3e-4, 20 chunks.
-# PLAN o: one program alone on the card per task of TASKS (default: halfcheetah walker2d),
+# PLAN o: one program alone on the card per task of TASKS (default: walker2d halfcheetah),
 #   one after another (side by side, plan h's programs slowed each other:
 #   benchmarks/results/recipe_job_f-2026-12-24-NVIDIA_H200.md):
-#   HalfCheetah under brax's PPO, Walker2d with the std floor 0.2, both at 2048 x 10, a
-#   gradient penalty of weight 0 (off) or 10 crossed with learning rates 3e-4 and 1e-4,
-#   2 seeds, 3e7 steps in 30 chunks.
+#   Walker2d with the std floor 0.2, HalfCheetah under brax's PPO, both at 2048 x 10, a
+#   gradient penalty of weight 0 (off) or 10, entropy cost 1e-3 or 1e-2 (Ant's 1e-2 beat
+#   1e-3 in plan f) and the discriminator's learning rate 3e-4 or 1e-4 crossed, 2 seeds,
+#   16 runs, 1,200 iterations (24.6M steps) in 12 chunks (few evaluations: each is 1,000
+#   sequential env steps).
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
@@ -116,11 +118,12 @@ elif [ "$plan" = h ]; then
   s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 20 &
   s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 20 &
 elif [ "$plan" = o ]; then
-  grid="grad_penalty=0,10;learning_rate=3e-4,1e-4" gp="gradient_penalty=true"
-  for task in ${TASKS:-halfcheetah walker2d}; do
+  grid="grad_penalty=0,10;entropy_cost=1e-3,1e-2;disc_learning_rate=3e-4,1e-4"
+  gp="gradient_penalty=true"
+  for task in ${TASKS:-walker2d halfcheetah}; do
     case $task in
-      halfcheetah) s halfcheetah brax_e2048_gp_alone brax "$e2048,$gp" "$grid" 30000000 30 ;;
-      walker2d) s walker2d floor_e2048_gp_alone recipe "$e2048,$floor,$gp" "$grid" 30000000 30 ;;
+      halfcheetah) s halfcheetah brax_e2048_gp_alone brax "$e2048,$gp" "$grid" 24576000 12 ;;
+      walker2d) s walker2d floor_e2048_gp_alone recipe "$e2048,$floor,$gp" "$grid" 24576000 12 ;;
       *) echo "plan o: no program for $task" >> "$out/job.txt" ;;
     esac
   done
