@@ -152,7 +152,10 @@ IMITATION: dict[str, ImitationRecipe] = {
     "halfcheetah": _from_expert("halfcheetah", 10_000_000),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
-    "walker2d": _from_expert("walker2d", 10_000_000),
+    # the std floor of Hopper's recipe at Ant's 2048 envs x 10 steps: from a fresh policy the
+    # expert's scalars reached the expert steadiest of those searched (docs/recipes.md)
+    "walker2d": _from_expert("walker2d", 16_384_000, num_envs=2048, unroll_length=10,
+                             num_unrolls=1, policy_min_std=0.2),
 }
 
 # The warm-started recipes (`--recipe warm`): the policy starts as BC's (100,000 steps,
