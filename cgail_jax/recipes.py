@@ -116,14 +116,16 @@ class ImitationRecipe:
 
 def _from_expert(task: str, total_steps: int, num_envs: int = 256,
                  policy_min_std: float | None = None, init_from_bc: int = 0,
-                 learning_rate: float | None = None, **ppo_fields) -> ImitationRecipe:
+                 learning_rate: float | None = None, entropy_cost: float | None = None,
+                 grad_penalty: float = 0.0, **ppo_fields) -> ImitationRecipe:
   """The generator as the expert's PPO at ``num_envs`` (256: an iteration is 20,480 env
   steps, about 490 iterations in 1e7; the expert's 4096 envs give 30, too few for the
   discriminator and policy to meet), no reward scaling (the learned reward has its own), a
   256x256 discriminator. ``policy_min_std``: a floor on the policy's std, which the
   deterministic demos otherwise pull towards 0; ``init_from_bc``: BC steps warm-starting
-  the policy; ``learning_rate``: the generator's (default: the expert's); ``ppo_fields``:
-  other PPOConfig fields (docs/recipes.md)."""
+  the policy; ``learning_rate``, ``entropy_cost``: the generator's (default: the expert's);
+  ``grad_penalty``: the weight of a zero-centred gradient penalty on the discriminator
+  (0: not built); ``ppo_fields``: other PPOConfig fields (docs/recipes.md)."""
   expert = EXPERT[task]
   ppo = dataclasses.replace(expert.config, num_envs=num_envs, **ppo_fields)
   if policy_min_std is not None:
@@ -131,30 +133,41 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
   ppo_hparams = dataclasses.replace(expert.hparams, reward_scale=1.0)
   if learning_rate is not None:
     ppo_hparams = dataclasses.replace(ppo_hparams, learning_rate=learning_rate)
+  if entropy_cost is not None:
+    ppo_hparams = dataclasses.replace(ppo_hparams, entropy_cost=entropy_cost)
   return ImitationRecipe(
       ppo=ppo,
-      hparams=AdversarialHParams(ppo=ppo_hparams, disc_learning_rate=3e-4),
+      hparams=AdversarialHParams(ppo=ppo_hparams, disc_learning_rate=3e-4,
+                                 grad_penalty=grad_penalty),
       adversarial=AdversarialConfig(disc_hidden=(256, 256), disc_updates=8,
-                                    disc_batch_size=512),
+                                    disc_batch_size=512,
+                                    gradient_penalty=grad_penalty > 0),
       total_steps=total_steps, init_from_bc=init_from_bc)
 
 
-# Budgets: 1e7 env steps as imitation's benchmark; Swimmer 3e6 (where it was measured).
-# Every policy starts fresh (its parameters and input statistics without the demos; the
-# discriminator alone sees them), as the paper's. The std floor of 0.2 on Hopper and
-# Swimmer; on Ant it made every row worse (docs/recipes.md).
+# Budgets: 1e7 env steps as imitation's benchmark on Hopper; Swimmer 3e6 (where it was
+# measured); Ant, HalfCheetah and Walker2d what their 20-run command reaches the expert in
+# within one 10-minute GPU job. Every policy starts fresh (its parameters and input
+# statistics without the demos; the discriminator alone sees them), as the paper's. The
+# std floor of 0.2 on Hopper, Swimmer and Walker2d; on Ant it made every row worse
+# (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
     # brax's PPO choices (its expert's) at 2048 envs x 10 steps: from a fresh policy it
     # learned fastest of those searched, in env steps and seconds (docs/recipes.md)
     "ant": _from_expert("ant", 20_000_000, num_envs=2048, unroll_length=10, num_unrolls=1,
                         **BRAX_PPO),
-    "halfcheetah": _from_expert("halfcheetah", 10_000_000),
+    # brax's PPO at Ant's 2048 x 10 with a gradient penalty of 10 (JaxIRL's weight) and
+    # Ant's entropy cost: without the penalty no arm searched reached the expert
+    # (docs/recipes.md)
+    "halfcheetah": _from_expert("halfcheetah", 8_192_000, num_envs=2048, unroll_length=10,
+                                num_unrolls=1, entropy_cost=1e-2, grad_penalty=10.0,
+                                **BRAX_PPO),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
-    # the std floor of Hopper's recipe at Ant's 2048 envs x 10 steps: from a fresh policy the
-    # expert's scalars reached the expert steadiest of those searched (docs/recipes.md)
-    "walker2d": _from_expert("walker2d", 16_384_000, num_envs=2048, unroll_length=10,
+    # Hopper's std floor at Ant's 2048 envs x 10 steps: from a fresh policy the expert's
+    # own scalars held the expert steadiest of those searched (docs/recipes.md)
+    "walker2d": _from_expert("walker2d", 12_288_000, num_envs=2048, unroll_length=10,
                              num_unrolls=1, policy_min_std=0.2),
 }
 

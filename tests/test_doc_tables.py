@@ -34,6 +34,12 @@ def test_every_table_in_a_document_matches_the_files_of_its_runs():
                      "summarize.py rewrites them):\n" + "\n".join(stale.values()))
 
 
+def test_a_document_that_names_the_marker_in_prose_holds_no_block(tmp_path):
+  (tmp_path / "index.md").write_text("Tables sit between `<!-- summary ... -->` markers.\n")
+  (tmp_path / "run.md").write_text("<!-- summary claims run -->\n<!-- /summary -->\n")
+  assert doc_tables.documents(tmp_path) == [tmp_path / "run.md"]
+
+
 def test_results_readmes_and_the_readme_results_have_no_table_outside_a_summary_block():
   unchecked = {str(p.relative_to(ROOT)): doc_tables.unchecked_tables(p.read_text())
                for p in _results_readmes()}

@@ -23,9 +23,11 @@ def expected_row(recipe: recipes.ImitationRecipe) -> list[str]:
           "brax's" if ppo.action_squash == "tanh" else "the expert's",
           f"{ppo.num_envs} x {ppo.unroll_length} x {ppo.num_unrolls}",
           f"{recipe.hparams.ppo.learning_rate:g}",
+          f"{recipe.hparams.ppo.entropy_cost:g}",
           f"{ppo.policy_min_std:g}",
           "running" if ppo.normalize_observations else "BC's, kept",
           recipe.adversarial.disc_input.replace("_", "-"),
+          f"{recipe.hparams.grad_penalty:g}" if recipe.adversarial.gradient_penalty else "off",
           f"{recipe.total_steps:,}",
           recipe.matmul_precision or "JAX's default"]
 

@@ -330,7 +330,7 @@ def documents(root: Path) -> list[Path]:
   """The Markdown files under ``root`` (outside hidden folders) that hold a summary block."""
   found = [p for p in root.rglob("*.md")
            if not any(part.startswith(".") for part in p.relative_to(root).parts)]
-  return sorted(p for p in found if "<!-- summary" in p.read_text())
+  return sorted(p for p in found if blocks(p.read_text()))  # a block, not its name in prose
 
 
 __all__ = ["LAYOUTS", "Spec", "SummaryError", "blocks", "documents", "parse_spec", "render",
