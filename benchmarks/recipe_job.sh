@@ -31,11 +31,18 @@
 #   1e-3 in plan f) and the discriminator's learning rate 3e-4 or 1e-4 crossed, 2 seeds,
 #   16 runs, 1,200 iterations (24.6M steps) in 12 chunks (few evaluations: each is 1,000
 #   sequential env steps).
+# PLAN p: a task that is not built in (issue 61), on each task of TASKS (default:
+#   playground:CheetahRun): its expert from its recipe (for CheetahRun HalfCheetah's, under
+#   brax's PPO as HalfCheetah's expert was) at 1024 envs, kept as data/experts/<name>, then
+#   32 demos from it as data/demos/<name>.npz, both copied to OUT; plan t then runs it (K
+#   sets t's k list, e.g. K=0,10). Playground tasks need its wheels on the card: carry
+#   .whl-playground (playground 0.2.0, lxml, mediapy; MJX's JAX implementation needs no
+#   warp-lang) and install it with .whl.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfho]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfhop]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -64,12 +71,28 @@ search() {  # task tag ppo static grid [recipe_search's other flags]; 256 envs a
 default() {  # task [run.py's other flags]
   local task=$1
   shift
-  timeout $((seconds + 30)) python experiments/run.py --env "$task" --k 0,0.1,1,10 --seeds 5 \
-    --max-seconds "$seconds" --out "$out/run_$task" "$@" > "$out/run_$task.log" 2>&1
+  local name
+  name=$(python -c "from cgail_jax import envs; print(envs.file_name('$task'))") || return
+  timeout $((seconds + 30)) python experiments/run.py --env "$task" --k "${K:-0,0.1,1,10}" \
+    --seeds 5 --max-seconds "$seconds" --out "$out/run_$name" "$@" > "$out/run_$name.log" 2>&1
   log "run.py $task" $?
 }
 if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
+elif [ "$plan" = p ]; then
+  for task in ${TASKS:-playground:CheetahRun}; do
+    name=$(python -c "from cgail_jax import envs; print(envs.file_name('$task'))") || exit 2
+    timeout $((seconds + 30)) python experiments/train_expert.py --env "$task" --ppo brax \
+      --num-envs 1024 --max-seconds "$seconds" --out "$out/expert_$name" \
+      --save-expert "data/experts/$name" > "$out/expert_$name.log" 2>&1
+    log "train_expert.py $task" $?
+    timeout $((seconds + 30)) python experiments/make_demos.py --env "$task" \
+      > "$out/demos_$name.log" 2>&1
+    log "make_demos.py $task" $?
+    mkdir -p "$out/data/experts" "$out/data/demos"
+    cp -r "data/experts/$name" "$out/data/experts/" 2>/dev/null
+    cp data/demos/"$name".* "$out/data/demos/" 2>/dev/null
+  done
 elif [ "$plan" = m ]; then
   for task in ${TASKS:-hopper}; do
     timeout $((seconds + 30)) python experiments/reproduce.py --env "$task" --methods airl bc \
