@@ -151,6 +151,15 @@ def test_every_default_recipe_starts_from_a_fresh_policy():
     assert build.config_record(RunConfig(env=env))["recipe"] == "scratch"
 
 
+def test_a_recipe_penalty_weight_has_its_penalty_built():
+  """A traced weight without the static switch would be silently ignored (the penalty is
+  only built with the switch), and a switch without a weight costs time for nothing."""
+  from cgail_jax import recipes
+  for table in (recipes.IMITATION, recipes.WARM_START):
+    for env, recipe in table.items():
+      assert recipe.adversarial.gradient_penalty == (recipe.hparams.grad_penalty > 0), env
+
+
 def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
   from cgail_jax import recipes
   for env in ("halfcheetah", "walker2d"):
