@@ -146,8 +146,8 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
 
 
 # Budgets: 1e7 env steps as imitation's benchmark on Hopper; Swimmer 3e6 (where it was
-# measured); Ant, HalfCheetah and Walker2d what their 20-run command reaches the expert in
-# within one 10-minute GPU job. Every policy starts fresh (its parameters and input
+# measured); on Ant, HalfCheetah and Walker2d what lets their 20-run command finish in one
+# 10-minute GPU job. Every policy starts fresh (its parameters and input
 # statistics without the demos; the discriminator alone sees them), as the paper's. The
 # std floor of 0.2 on Hopper, Swimmer and Walker2d; on Ant it made every row worse
 # (docs/recipes.md).
