@@ -160,14 +160,14 @@ IMITATION: dict[str, ImitationRecipe] = {
     # brax's PPO at Ant's 2048 x 10 with a gradient penalty of 10 (JaxIRL's weight) and
     # Ant's entropy cost: without the penalty no arm searched reached the expert
     # (docs/recipes.md)
-    "halfcheetah": _from_expert("halfcheetah", 8_192_000, num_envs=2048, unroll_length=10,
+    "halfcheetah": _from_expert("halfcheetah", 6_144_000, num_envs=2048, unroll_length=10,
                                 num_unrolls=1, entropy_cost=1e-2, grad_penalty=10.0,
                                 **BRAX_PPO),
     "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
     # Hopper's std floor at Ant's 2048 envs x 10 steps: from a fresh policy the expert's
     # own scalars held the expert steadiest of those searched (docs/recipes.md)
-    "walker2d": _from_expert("walker2d", 12_288_000, num_envs=2048, unroll_length=10,
+    "walker2d": _from_expert("walker2d", 11_468_800, num_envs=2048, unroll_length=10,
                              num_unrolls=1, policy_min_std=0.2),
 }
 
