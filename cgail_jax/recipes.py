@@ -171,18 +171,19 @@ IMITATION: dict[str, ImitationRecipe] = {
                              num_unrolls=1, policy_min_std=0.2),
 }
 
-# The warm-started recipes (`--recipe warm`): the policy starts as BC's (100,000 steps,
+WARM_BC_STEPS = 100_000  # BC steps (BC's recipe) that warm-start the policy in WARM_START
+# The warm-started recipes (`--recipe warm`): the policy starts as BC's (WARM_BC_STEPS,
 # BC's recipe) and PPO keeps BC's input statistics, whose drift undid the warm start; Ant's
 # and Walker2d's held over seeds only at a tenth of the expert's step. HalfCheetah's runs
 # at full float32 (under TF32 one seed's warm start failed) for 5e6 steps, to fit one
 # 10-minute GPU job (docs/recipes.md).
 WARM_START: dict[str, ImitationRecipe] = {
-    "ant": _from_expert("ant", 10_000_000, init_from_bc=100_000,
+    "ant": _from_expert("ant", 10_000_000, init_from_bc=WARM_BC_STEPS,
                         normalize_observations=False, learning_rate=3e-5),
     "halfcheetah": dataclasses.replace(
-        _from_expert("halfcheetah", 5_000_000, init_from_bc=100_000,
+        _from_expert("halfcheetah", 5_000_000, init_from_bc=WARM_BC_STEPS,
                      normalize_observations=False), matmul_precision="highest"),
-    "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=100_000,
+    "walker2d": _from_expert("walker2d", 10_000_000, init_from_bc=WARM_BC_STEPS,
                              normalize_observations=False, learning_rate=3e-5),
 }
 RECIPE_KINDS = ("scratch", "warm")  # run.py's --recipe
