@@ -1,22 +1,17 @@
 """The programs of one task's Table 1 run: which ``runner.run`` calls, with what settings,
 in what order, and with what share of a deadline.
 
-Budgets and settings are the runner's defaults (``recipes.IMITATION``, ``recipes.BC``,
-``recipes.DAGGER``; why each is what it is: docs/recipes.md) unless a flag overrides them.
+Budgets and settings are the runner's defaults unless a flag overrides them: every policy
+starts fresh (``recipes.IMITATION`` for GAIL, C-GAIL and AIRL; ``recipes.BC``,
+``recipes.DAGGER``); each task's settings and why they are what they are: docs/recipes.md.
 The paper says it replicates HumanCompatibleAI imitation's tuned benchmark configs
-(``benchmarking/example_*_seals_*_best_hp_eval.json``); for GAIL on Hopper those are
-``total_timesteps`` 1e7, ``demo_batch_size`` 128, ``n_disc_updates_per_round`` 8, a PPO
-rollout (``rl.batch_size``) of 4096 env steps per round, PPO minibatch 512 x 20 epochs,
-lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
+(``benchmarking/example_*_seals_*_best_hp_eval.json``; for GAIL on Hopper ``total_timesteps``
+1e7, ``demo_batch_size`` 128, 8 discriminator updates a round, lr 4.4e-5, 50 evaluation
+episodes). Where ours differs in kind:
 
-* follows: 1e7 env steps per adversarial run on Ant, Hopper and Walker2d (Swimmer and
-  HalfCheetah less, to fit one GPU job) and 8 discriminator steps per training iteration
-  (``--disc-updates``);
-* differs: the discriminator batch is 512 (``disc_batch_size``; imitation's Hopper 128);
-  the generator is the task's MJX expert PPO at 256 envs (20,480 env steps an iteration),
-  with the per-task changes of ``recipes.IMITATION`` (a std floor, a BC warm start, a
-  smaller step); AIRL shares GAIL's discriminator settings where imitation tuned its own
-  (Hopper: batch 2048, 16 updates, rollout 8192);
+* the generator's PPO and the discriminator's batch and updates are the task's imitation
+  recipe's (docs/recipes.md), not imitation's rollout and batch sizes; AIRL shares GAIL's
+  discriminator settings where imitation tuned its own;
 * AIRL alone trains on fixed-horizon episodes (``--fixed-horizon``: Ant, Hopper and
   Walker2d go on after a fall, as imitation's seals tasks do) and gives PPO the learned
   reward standardised by running statistics (``--normalize-reward``; imitation uses that
@@ -28,8 +23,7 @@ lr 4.4e-5, a 64x64 ReLU policy, 50 evaluation episodes. Our runner:
   steps, beta halving per round (imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
   episodes (imitation: 50);
 * every program of a task runs at the matmul precision of the task's imitation recipe
-  (``matmul_precision``: HalfCheetah's is full float32), BC's and DAgger's too, so that the
-  rows share it.
+  (``matmul_precision``), BC's and DAgger's too, so that the rows share it.
 
 The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
 GAIL, C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger
