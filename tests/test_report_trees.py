@@ -1,6 +1,7 @@
 """Which folders of a results tree the report reads, and the provenance it accepts: task
 trees known by what they hold (not by a stray eval.json), rows of a task accepted together
-only where their code, data and recipe hashes agree, and the device time of each job."""
+only where their code, data and recipe hashes agree (the rows warm-started from BC: their
+recipe among themselves), and the device time of each job."""
 
 import json
 import shutil
@@ -9,7 +10,8 @@ import pytest
 
 from paper import report
 
-from test_report import load_experiment, make_tree, section
+from test_report import (GAIL_CURVE, load_experiment, make_tree, section, to_return,
+                         write_method)
 
 
 def add_probe_folder(root):
@@ -107,6 +109,65 @@ def test_a_row_whose_hash_differs_is_refused_with_one_line(tmp_path, capsys):
   assert "BC" not in table and table["GAIL"][0] == "—"  # refused rows count nowhere
   assert section(text, "Provenance")["Hopper"][0] == "4 of 5"
   assert "C-GAIL k=2 − BC" not in text  # no BC row left to compare with
+
+
+WARM = "3a6f" * 16  # the warm-started rows' recipe: another by design
+WARM_ROWS = {"cgail_warm_k2": ("cgail_warm", 2.0, "C-GAIL k=2, warm-started from BC"),
+             "cgail_warm_k10": ("cgail_warm", 10.0, "C-GAIL k=10, warm-started from BC"),
+             "gail_warm": ("gail_warm", 0.0, "GAIL, warm-started from BC")}
+
+
+def add_warm_rows(task_dir):
+  for name, (method, k, label) in WARM_ROWS.items():
+    write_method(task_dir, name, method, k, label, to_return(task_dir.name, [0.95] * 5),
+                 GAIL_CURVE)
+
+
+def test_a_tree_from_before_the_warm_rows_reports_the_same_without_them(tmp_path):
+  root = make_tree(tmp_path / "results")
+  before = report.render_report(report.load_results(root))
+  add_warm_rows(root / "hopper")
+  now = report.render_report(report.load_results(root))
+  assert "warm" not in before and "| C-GAIL k=2, warm-started from BC |" in now
+  for heading in ("Table 1", "Normalised", "Learning speed", "Oscillation"):
+    assert section(before, heading) == {
+        k: v for k, v in section(now, heading).items() if "warm" not in k}, heading
+  # the claims are the paper's: the rows warm-started from BC change nothing there
+  claims = lambda text: text.split("# The paper's claims")[1].split("\n# ")[0]
+  assert report.WARM_NOTE in now and report.WARM_NOTE not in before
+  assert claims(now).replace(report.WARM_NOTE + "\n\n", "") == claims(before)
+
+
+def test_warm_rows_are_held_to_their_own_recipe_and_to_the_tasks_code_and_data(tmp_path, capsys):
+  root = make_tree(tmp_path / "results", tasks=("hopper",))
+  add_warm_rows(root / "hopper")
+  stamp(root, "hopper", HOPPER_ROWS)
+  stamp(root, "hopper", list(WARM_ROWS), recipe_hash=WARM)
+  results = report.load_results(root)["hopper"]
+  assert results.refused == () and list(results.methods)[-3:] == [
+      "cgail_warm_k2", "cgail_warm_k10", "gail_warm"]  # the paper's rows first
+  assert results.methods["cgail_warm_k10"].k == 10.0
+  assert results.recipe_hashes == {"scratch": RECIPE, "warm": WARM}
+  prov = section(report.render_report({"hopper": results}), "Provenance")["Hopper"]
+  assert prov[0] == "8 of 8" and prov[-1] == (
+      f"`{RECIPE[:12]}` (from scratch); `{WARM[:12]}` (warm-started)")
+  # a warm row that ran other code, or another recipe than its group's, is refused; so is
+  # a from-scratch row that ran the warm recipe
+  stamp(root, "hopper", ["cgail_warm_k10"], code_hash="0ther" * 8, recipe_hash=WARM)
+  stamp(root, "hopper", ["gail_warm"], recipe_hash=RECIPE)
+  stamp(root, "hopper", ["bc"], recipe_hash=WARM)
+  exp = load_experiment()
+  text = exp.main(exp.Args(results=root))[0].read_text()
+  assert capsys.readouterr().out.splitlines()[-4:-1] == [
+      f"refused hopper/bc: recipe_hash {WARM[:12]}, not cgail_k0.1's {RECIPE[:12]} (a task's "
+      "rows must share code, data and recipe)",
+      f"refused hopper/cgail_warm_k10: code_hash {('0ther' * 8)[:12]}, not cgail_k0.1's "
+      f"{CODE[:12]} (a task's rows must share code, data and recipe)",
+      f"refused hopper/gail_warm: recipe_hash {RECIPE[:12]}, not cgail_warm_k2's "
+      f"{WARM[:12]} (a task's rows must share code, data and recipe)"]
+  table = section(text, "Table 1")
+  assert "C-GAIL k=2, warm-started from BC" in table and "GAIL, warm-started from BC" not in table
+  assert section(text, "Provenance")["Hopper"][0] == "5 of 8"
 
 
 def test_each_jobs_device_seconds_are_summed_per_kind_of_device(tmp_path):

@@ -1,5 +1,5 @@
-"""Figure 1 of the paper: normalised return against env steps, C-GAIL (each k) and GAIL, and
-beside it against wall-clock seconds."""
+"""Figure 1 of the paper: normalised return against env steps, C-GAIL (each k) and GAIL from
+scratch (not the rows warm-started from BC), and beside it against wall-clock seconds."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ from pathlib import Path
 from paper.results_tree import TASK_NAMES, TaskResults, mark
 from paper.stats import mean_curve
 
-FIGURE_METHODS = ("cgail", "gail")
+FIGURE_METHODS = ("cgail", "gail")  # the paper's, from a fresh policy
 
 
 # Each task's two panels: its curves against env steps, and against the program's wall clock
@@ -31,7 +31,8 @@ def figure1(results: dict[str, TaskResults]):
   fig = Figure(figsize=(3.6 * ncols, 3.2 * nrows), layout="constrained")
   FigureCanvasAgg(fig)
   axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
-  ks = sorted({m.k for tr in results.values() for m in tr.methods.values() if m.k is not None})
+  ks = sorted({m.k for tr in results.values() for m in tr.methods.values()
+               if m.k is not None and m.method in FIGURE_METHODS})
   color = {k: colormaps["viridis"](0.85 * i / max(len(ks) - 1, 1)) for i, k in enumerate(ks)}
   for i, (task, tr) in enumerate(results.items()):
     curves = [(m, mean_curve(m.curves, tr.reference, f"{task}/{m.name}/curves.csv"))

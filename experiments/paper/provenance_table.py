@@ -4,9 +4,11 @@ time."""
 
 from __future__ import annotations
 
-from paper.results_tree import HASH_KEYS, TASK_NAMES, MethodResult, TaskResults
+from paper.results_tree import (HASH_KEYS, TASK_NAMES, MethodResult, TaskResults,
+                                recipe_group)
 
 NOT_RECORDED = "not recorded"  # every row of the task is from before the hashes
+GROUP_NAMES = {"scratch": "from scratch", "warm": "warm-started"}  # recipe_group's
 
 
 def _md_table(header: list[str], rows: list[list[str]]) -> str:
@@ -30,14 +32,24 @@ def _short_commits(value: str | None) -> list[str]:
   return out
 
 
-def _hash_cell(tr: TaskResults, key: str) -> str:
-  if tr.hashes is None:
-    return NOT_RECORDED
-  h = tr.hashes[key]
+def _hash_text(h: str | None, key: str, rows: list[MethodResult]) -> str:
   if h is not None:
     return f"`{h[:12]}`"
-  notes = [(m.hash_notes or {}).get(key) for m in tr.methods.values()]
+  notes = [(m.hash_notes or {}).get(key) for m in rows]
   return "null: " + next((n for n in notes if n), "no reason recorded")
+
+
+def _hash_cell(tr: TaskResults, key: str) -> str:
+  """The hash a task's rows share; the recipe's per ``recipe_group`` where the warm-started
+  rows, held to their own recipe, are among them."""
+  if tr.hashes is None:
+    return NOT_RECORDED
+  groups = tr.recipe_hashes or {}
+  if key != "recipe_hash" or len(groups) < 2:
+    return _hash_text(tr.hashes[key], key, list(tr.methods.values()))
+  return "; ".join(
+      _hash_text(h, key, [m for m in tr.methods.values() if recipe_group(m) == g])
+      + f" ({GROUP_NAMES[g]})" for g, h in groups.items())
 
 
 def provenance_markdown(results: dict[str, TaskResults]) -> str:

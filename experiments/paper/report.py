@@ -13,10 +13,10 @@ import numpy as np
 from paper.figure import FIGURE_METHODS, plot_figure1
 from paper.provenance_table import provenance_markdown, runs_lines
 from paper.results_tree import (CURVE_COLUMNS, CUT_MARK, FIGURE_NAME, METHODS, TABLE_NAME,
-                                TASK_NAMES, TASK_ORDER, Curves, MethodResult, Reference,
-                                TaskResults, load_curves, load_method, load_reference,
-                                load_results, load_task, method_order, normalize, survey,
-                                task_order)
+                                TASK_NAMES, TASK_ORDER, WARM_METHODS, Curves, MethodResult,
+                                Reference, TaskResults, load_curves, load_method,
+                                load_reference, load_results, load_task, method_order,
+                                normalize, survey, task_order)
 from paper.results_tree import mark as _mark
 from paper.stats import (BOOTSTRAP_REPS, BOOTSTRAP_SEED, CI_SIZE, LAST_FRACTION, THRESHOLD,
                          Crossing, MeanCurve, bootstrap_ci, difference_ci,
@@ -153,7 +153,9 @@ CLAIMS = (
     "C-GAIL ends at the expert, ahead of GAIL, BC, AIRL and DAgger (Table 1).",
     "C-GAIL reaches the expert sooner than GAIL (Figure 1).",
     "C-GAIL oscillates less around the expert than GAIL (Figure 1).")
-BASELINES = ("gail", "bc", "airl", "dagger")
+BASELINES = ("gail", "bc", "airl", "dagger")  # from scratch: never the WARM_METHODS rows
+WARM_NOTE = ("The rows warm-started from BC are left out: the claims are the paper's, of C-GAIL "
+             "and GAIL from a fresh policy.")
 
 
 def _difference(a: np.ndarray, b: np.ndarray, spec: str) -> tuple[str, int]:
@@ -244,6 +246,10 @@ def claims_markdown(results: dict[str, TaskResults], threshold: float = THRESHOL
       _md_table(header, osc_rows), "", _tally(signs[2], -1)])
 
 
+def _has_warm(results: dict[str, TaskResults]) -> bool:
+  return any(m.method in WARM_METHODS for tr in results.values() for m in tr.methods.values())
+
+
 def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD) -> str:
   """The whole table1.md."""
   seed_counts = sorted({len(m.seeds) for tr in results.values() for m in tr.methods.values()})
@@ -277,6 +283,7 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
       "per run it rests on few points (at 10 chunks, the last 2 or 3; a run cut after one "
       "chunk (†) has one, so 0).", "",
       "# The paper's claims", "",
+      *([WARM_NOTE, ""] if _has_warm(results) else []),
       claims_markdown(results, threshold), "",
       f"CIs: 95% percentile bootstrap of the difference of seed means, each side's seeds "
       f"resampled, {BOOTSTRAP_REPS} draws, seed {BOOTSTRAP_SEED}. †: as above.",
@@ -285,8 +292,11 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
             provenance_markdown(results), "",
             "Code and Data: git's tree id of cgail_jax/ and data/ as the run found them on "
             "disk; Recipe: sha256 of the task's resolved recipes, demos, evaluation and seeds. "
-            "A task's rows are kept together only where all three agree; not recorded: every "
-            "row of the task is from before the runs recorded them, so nothing was checked."]
+            "A task's rows are kept together only where all three agree"
+            + (" (the rows warm-started from BC ran their own recipe: theirs must agree among "
+               "them)" if _has_warm(results) else "")
+            + "; not recorded: every row of the task is from before the runs recorded them, so "
+            "nothing was checked."]
   runs = runs_lines(results)
   if runs:
     parts += ["", "# Runs", "", *runs]
@@ -297,7 +307,7 @@ __all__ = [  # with the names re-exported from results_tree, stats and figure
     "BOOTSTRAP_REPS", "BOOTSTRAP_SEED", "CI_SIZE", "CURVE_COLUMNS", "CUT_MARK", "Crossing",
     "Curves", "FIGURE_METHODS", "FIGURE_NAME", "LAST_FRACTION", "METHODS", "MeanCurve",
     "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD", "TITLE",
-    "TaskResults", "bootstrap_ci", "claims_markdown", "cut_lines", "difference_ci",
+    "TaskResults", "WARM_METHODS", "WARM_NOTE", "bootstrap_ci", "claims_markdown", "cut_lines", "difference_ci",
     "first_sustained_crossing", "iqm",
     "last_part", "learning_speed", "learning_speed_markdown", "load_curves", "load_method",
     "load_reference", "load_results", "load_task", "mean_curve", "method_order",

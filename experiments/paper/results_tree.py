@@ -22,7 +22,11 @@ import numpy as np
 
 from cgail_jax.data import scores
 
-METHODS = ("cgail", "gail", "bc", "airl", "dagger")  # table order after Random and Expert
+# table order after Random and Expert; the warm-started rows (reproduce.py's extra program,
+# from BC's policy) last, apart from the paper's
+METHODS = ("cgail", "gail", "bc", "airl", "dagger", "cgail_warm", "gail_warm")
+WARM_METHODS = ("cgail_warm", "gail_warm")
+K_METHODS = ("cgail", "cgail_warm")  # rows of one controller gain k each
 TASK_ORDER = ("ant", "halfcheetah", "hopper", "swimmer", "walker2d")
 TASK_NAMES = {"ant": "Ant", "halfcheetah": "Half Cheetah", "hopper": "Hopper",
               "swimmer": "Swimmer", "walker2d": "Walker2d"}
@@ -51,7 +55,7 @@ class Curves(NamedTuple):
 class MethodResult(NamedTuple):
   name: str              # directory name, e.g. "cgail_k1"
   method: str            # one of METHODS
-  k: float | None        # the controller gain, C-GAIL only
+  k: float | None        # the controller gain, C-GAIL's rows only (K_METHODS)
   label: str             # what the tables and legend show
   seeds: np.ndarray      # int64 [S]
   returns: np.ndarray    # float64 [S], per-seed final mean evaluation return
@@ -73,6 +77,7 @@ class TaskResults(NamedTuple):
   run: dict | None                  # run.json, if present
   refused: tuple[str, ...] = ()     # one line per row left out by ``accept``
   hashes: dict | None = None        # the hashes of the rows kept (None: none recorded)
+  recipe_hashes: dict | None = None  # recipe_group -> the recipe_hash its rows kept share
 
 
 def mark(m: MethodResult) -> str:
@@ -149,7 +154,7 @@ def load_method(method_dir: Path) -> MethodResult:
   method, label = data.get("method"), data.get("label")
   if method not in METHODS:
     raise ValueError(f"{path}: method must be one of {', '.join(METHODS)}, got {method!r}")
-  k = _finite(data.get("k"), "k", path) if method == "cgail" else None
+  k = _finite(data.get("k"), "k", path) if method in K_METHODS else None
   if not isinstance(label, str) or not label:
     raise ValueError(f"{path}: label must be a non-empty string, got {label!r}")
   seeds, returns = data.get("seeds"), data.get("returns")
@@ -190,36 +195,54 @@ def load_task(task_dir: Path) -> TaskResults:
            if d.is_dir() and not d.name.startswith((".", "_"))]
   found = [m._replace(cut=_cut(m, run)) for m in found]
   methods = {m.name: m for m in sorted(found, key=method_order)}
-  kept, refused, hashes = accept(task_dir.name, methods)
-  return TaskResults(task_dir.name, reference, kept, run, refused, hashes)
+  kept, refused, hashes, recipes = accept(task_dir.name, methods)
+  return TaskResults(task_dir.name, reference, kept, run, refused, hashes, recipes)
+
+
+def recipe_group(m: MethodResult) -> str:
+  """The recipe a row ran under: "warm" for the warm-started rows (``WARM_METHODS``, whose
+  recipe starts from BC's policy), "scratch" for every other row of the task."""
+  return "warm" if m.method in WARM_METHODS else "scratch"
 
 
 def accept(task: str, methods: dict[str, MethodResult]
-           ) -> tuple[dict[str, MethodResult], tuple[str, ...], dict | None]:
-  """(the rows kept, one line per row refused, their hashes): a task's rows are taken
-  together only where they ran the same code, data and task recipe (``HASH_KEYS``).
+           ) -> tuple[dict[str, MethodResult], tuple[str, ...], dict | None, dict | None]:
+  """(the rows kept, one line per row refused, their hashes, ``recipe_group`` -> the
+  recipe_hash its rows kept share): a task's rows are taken together only where they ran
+  the same code and data, and each the same task recipe as the rows of its group
+  (``HASH_KEYS``): the warm-started rows ran another recipe by design, so they are held to
+  their own.
 
   The first row in table order that recorded hashes (C-GAIL's, where it did) is the
-  task's; a row whose hashes differ from it, or that recorded none, is refused. Where no
-  row recorded any (rows from before the hashes), all are kept and ``hashes`` is None."""
+  task's, and the first of each group its group's; a row whose code or data hash differs
+  from the task's, or whose recipe hash from its group's, or that recorded none, is
+  refused. Where no row recorded any (rows from before the hashes), all are kept and the
+  hashes are None."""
   rows = list(methods.values())
   ref = next((m for m in rows if m.hashes is not None), None)
   if ref is None:
-    return methods, (), None
+    return methods, (), None, None
+  groups = {}  # recipe_group -> its first row that recorded hashes
+  for m in rows:
+    if m.hashes is not None:
+      groups.setdefault(recipe_group(m), m)
   kept, refused = {}, []
   for m in rows:
     if m.hashes is None:
       refused.append(f"refused {task}/{m.name}: it recorded no hashes (made before them), "
                      f"so it cannot be checked against {ref.name}'s")
       continue
-    differ = [f"{k} {_short(m.hashes[k])}, not {ref.name}'s {_short(ref.hashes[k])}"
-              for k in HASH_KEYS if m.hashes[k] != ref.hashes[k]]
+    against = {k: groups[recipe_group(m)] if k == "recipe_hash" else ref for k in HASH_KEYS}
+    differ = [f"{k} {_short(m.hashes[k])}, not {r.name}'s {_short(r.hashes[k])}"
+              for k, r in against.items() if m.hashes[k] != r.hashes[k]]
     if differ:
       refused.append(f"refused {task}/{m.name}: {'; '.join(differ)} (a task's rows must "
                      "share code, data and recipe)")
     else:
       kept[m.name] = m
-  return kept, tuple(refused), ref.hashes
+  recipes = {g: first.hashes["recipe_hash"] for g, first in groups.items()
+             if any(recipe_group(m) == g for m in kept.values())}
+  return kept, tuple(refused), ref.hashes, recipes
 
 
 def _short(h: str | None) -> str:
