@@ -55,5 +55,6 @@ def test_a_run_stopped_after_a_skipped_chunk_is_evaluated_there(every_chunk, tmp
 
 def test_reproduce_evaluates_bc_and_dagger_at_a_few_points_and_the_rest_every_chunk():
   plan = {p.name: p.config.eval_points for p in programs.plan(programs.Args(env="hopper"))}
-  assert plan == {"cgail": None, "airl": None, "bc": programs.BASELINE_EVAL_POINTS,
+  assert plan == {"cgail": None, "cgail_warm": None, "airl": None,
+                  "bc": programs.BASELINE_EVAL_POINTS,
                   "dagger": programs.BASELINE_EVAL_POINTS}

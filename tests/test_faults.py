@@ -1,7 +1,8 @@
 """A run's faults from outside (issue 45): SIGINT and SIGTERM stop it between chunks with a
 one-line --resume hint and exit 130 / 143; a process killed while writing a checkpoint
-resumes from the one before; OS errors on paths are one ``error:`` line and exit 2; --help
-is quiet, with one default per flag."""
+resumes from the one before; a reproduce.py task killed mid-way keeps the programs it
+finished; OS errors on paths are one ``error:`` line and exit 2; --help is quiet, with one
+default per flag."""
 
 import errno
 import json
@@ -21,6 +22,9 @@ import pytest
 from cgail_jax import envs
 from cgail_jax.host import cli, interrupts, rundir, runner
 from cgail_jax.host.config import RunConfig
+from paper import report, reproduce
+
+from test_reproduce import SEEDS, TASK, read_json, tiny
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_PY = ROOT / "experiments" / "run.py"
@@ -313,3 +317,25 @@ def test_train_expert_stops_on_sigterm_with_its_own_resume_command(tmp_path, mon
   assert last == ("SIGTERM: stopped after chunk 1, whose checkpoint is kept; resume with: "
                   + shlex.join(command))
   assert json.loads((saved / "expert.json").read_text())["chunks"] == 1  # saved all the same
+
+
+def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypatch):
+  real_run, calls = reproduce.runner.run, []
+
+  def run_then_die(config):
+    calls.append(config.algo)
+    if len(calls) == 2:
+      raise KeyboardInterrupt  # as a timeout's kill would end the process
+    return real_run(config)
+
+  monkeypatch.setattr(reproduce.runner, "run", run_then_die)
+  args = tiny(tmp_path, methods=("bc", "dagger"), bc_steps=200)
+  with pytest.raises(KeyboardInterrupt):
+    reproduce.reproduce(args, command="pytest")
+  task_dir = args.results / TASK
+  run = read_json(task_dir / "run.json")
+  assert calls == ["bc", "dagger"] and run["complete"] is False
+  assert list(run["programs"]) == ["bc"]
+  assert {d.name for d in task_dir.iterdir() if d.is_dir()} == {"bc"}
+  assert len(read_json(task_dir / "bc" / "eval.json")["returns"]) == SEEDS
+  assert "(incomplete" in report.render_report(report.load_results(args.results))

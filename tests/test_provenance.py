@@ -92,11 +92,15 @@ def test_json_hash_is_of_the_settings_not_their_order():
 @pytest.mark.parametrize("env", ["hopper", "halfcheetah"])
 def test_every_program_of_a_task_shares_its_recipe_hash(env):
   """BC, DAgger, AIRL and the C-GAIL/GAIL program of reproduce.py run the task's recipes
-  under the same demos, evaluation and seeds: one hash; another evaluation, another."""
+  under the same demos, evaluation and seeds: one hash; another evaluation, another. The
+  warm-started program runs another recipe (BC's policy to start): its own hash."""
   def hashes(args):
     return {p.name: provenance.json_hash(build.conditions_record(p.config))
             for p in programs.plan(args)}
   same = hashes(programs.Args(env=env))
+  warm = same.pop("cgail_warm")
   assert list(same) == ["cgail", "airl", "bc", "dagger"] and len(set(same.values())) == 1
+  assert warm not in same.values()
   other = hashes(programs.Args(env=env, eval_episodes=32))
+  assert other.pop("cgail_warm") != warm
   assert len(set(other.values())) == 1 and set(other.values()) != set(same.values())

@@ -19,18 +19,21 @@ from cgail_jax.host import cli, rundir
 from paper import report, reproduce
 
 from conftest import ROOT
+from test_report import load_experiment, section
 
 TASK = "pointmass"
 SEEDS, NUM_ENVS, CHUNKS = 2, 16, 2
-TOTAL, BC_STEPS, DAGGER_STEPS = 4_000, 1_000, 3_200
-METHOD_DIRS = {"cgail_k0.1", "cgail_k1", "cgail_k10", "gail", "airl", "bc", "dagger"}
+TOTAL, BC_STEPS, DAGGER_STEPS, WARM_BC = 4_000, 1_000, 3_200, 200
+WARM_DIRS = {"cgail_warm_k0.1", "cgail_warm_k1", "cgail_warm_k10", "gail_warm"}
+METHOD_DIRS = {"cgail_k0.1", "cgail_k1", "cgail_k10", "gail", "airl", "bc", "dagger",
+               *WARM_DIRS}
 DAGGER_ROLLOUT = 200  # the runner's DAgger steps per env per round
 
 
 def tiny(tmp, **overrides):
   return reproduce.Args(**{**dict(
       env=TASK, seeds=SEEDS, total_steps=TOTAL, bc_steps=BC_STEPS, dagger_steps=DAGGER_STEPS,
-      num_envs=NUM_ENVS, chunks=CHUNKS, eval_episodes=4, results=tmp / "results",
+      warm_bc_steps=WARM_BC, num_envs=NUM_ENVS, chunks=CHUNKS, eval_episodes=4, results=tmp / "results",
       runs_dir=tmp / "runs"), **overrides})
 
 
@@ -40,15 +43,6 @@ def tree(tmp_path_factory):
   args = tiny(tmp)
   task_dir = reproduce.reproduce(args, command="pytest")
   return args, task_dir
-
-
-def report_script():
-  spec = importlib.util.spec_from_file_location("experiments_report_for_reproduce",
-                                                ROOT / "experiments" / "report.py")
-  module = importlib.util.module_from_spec(spec)
-  sys.modules[spec.name] = module  # dataclasses look their module up here
-  spec.loader.exec_module(module)
-  return module
 
 
 def read_json(path):
@@ -119,11 +113,33 @@ def test_gail_and_cgail_are_the_shared_programs_runs(tree):
   assert read_json(task_dir / "gail" / "eval.json")["method"] == "gail"
 
 
+def test_the_warm_rows_are_one_program_of_the_same_runs_started_from_bc(tree):
+  args, task_dir = tree
+  scratch, warm = (read_json(args.runs_dir / p / "config.json")["args"]
+                   for p in ("cgail", "cgail_warm"))
+  same = ("algo", "k", "seeds", "seed", "num_envs", "chunks", "eval_episodes", "total_steps")
+  assert {f: warm[f] for f in same} == {f: scratch[f] for f in same}
+  # pointmass has no warm recipe: its own, with the warm recipes' BC warm start
+  assert (warm["recipe"], warm["init_from_bc"], scratch["init_from_bc"]) == (
+      "scratch", WARM_BC, 0)
+  assert (args.runs_dir / "cgail_warm" / "start.json").is_file()  # scored before training
+  assert not (args.runs_dir / "cgail" / "start.json").exists()
+  runs = read_json(args.runs_dir / "cgail_warm" / "eval.json")["runs"]
+  for name, k in [("gail_warm", 0.0), ("cgail_warm_k0.1", 0.1), ("cgail_warm_k10", 10.0)]:
+    ev = read_json(task_dir / name / "eval.json")
+    mine = sorted((r for r in runs if r["k"] == k), key=lambda r: r["seed"])
+    assert ev["returns"] == [r["return_mean"] for r in mine] and ev["k"] == k
+    assert (ev["program"], ev["method"]) == ("cgail_warm", name.split("_k")[0])
+    assert ev["label"].endswith(", warm-started from BC")
+    assert ev["returns"] != read_json(task_dir / name.replace("_warm", "") / "eval.json")[
+        "returns"]  # another start, another run
+
+
 def test_budgets_stay_in_their_units(tree):
   _, task_dir = tree
   steps = {n: read_json(task_dir / n / "eval.json")["steps_per_run"] for n in METHOD_DIRS}
   per_iteration = 2 * 10 * NUM_ENVS  # pointmass PPO: 2 unrolls x 10 steps x envs
-  for name in ("cgail_k0.1", "gail", "airl"):
+  for name in ("cgail_k0.1", "gail", "airl", "cgail_warm_k0.1", "gail_warm"):
     assert TOTAL <= steps[name] < TOTAL + CHUNKS * per_iteration
   assert steps["bc"] == BC_STEPS  # gradient steps
   rounds = steps["dagger"] // (NUM_ENVS * DAGGER_ROLLOUT)
@@ -136,7 +152,7 @@ def test_run_json_records_the_reproduction(tree):
   assert run["task"] == TASK and run["command"] == "pytest"
   assert "device" in run["device_s_note"] and run["device"] and run["commit"]
   programs = run["programs"]
-  assert list(programs) == ["bc", "dagger", "airl", "cgail"]  # the order they ran
+  assert list(programs) == ["bc", "dagger", "airl", "cgail_warm", "cgail"]  # as they ran
   assert run["complete"] is True
   assert run["device_s"] == pytest.approx(sum(p["run_wall_s"] for p in programs.values()),
                                           abs=0.5)
@@ -146,6 +162,9 @@ def test_run_json_records_the_reproduction(tree):
     assert "solver" in p and p["solver"] is None  # the point mass is not MuJoCo
   assert programs["bc"]["config"]["total_steps"] == BC_STEPS
   assert programs["dagger"]["config"]["total_steps"] == DAGGER_STEPS
+  assert programs["cgail_warm"]["methods"] == [
+      "cgail_warm_k0.1", "cgail_warm_k1", "cgail_warm_k10", "gail_warm"]
+  assert programs["cgail_warm"]["config"]["init_from_bc"] == WARM_BC
 
 
 def test_every_row_records_the_code_data_and_task_recipe_it_ran(tree):
@@ -153,18 +172,28 @@ def test_every_row_records_the_code_data_and_task_recipe_it_ran(tree):
   rows = [read_json(tree[1] / n / "eval.json") for n in METHOD_DIRS]
   assert {(r["code_hash"], r["data_hash"], str(r["hash_notes"])) for r in rows} == {
       (here["code_hash"], here["data_hash"], "{}")}  # one code, one data, for every program
-  recipe = {r["recipe_hash"] for r in rows}  # one for BC's, DAgger's, AIRL's conditions too
-  assert recipe == {read_json(tree[0].runs_dir / "bc/config.json")["hashes"]["recipe_hash"]}
+  recipe = {n: r["recipe_hash"] for n, r in zip(METHOD_DIRS, rows)}
+  hashes = lambda p: read_json(tree[0].runs_dir / p / "config.json")["hashes"]["recipe_hash"]
+  # one for BC's, DAgger's, AIRL's conditions too; the warm rows' recipe is their own
+  assert {recipe[n] for n in METHOD_DIRS - WARM_DIRS} == {hashes("bc")}
+  assert {recipe[n] for n in WARM_DIRS} == {hashes("cgail_warm")} != {hashes("bc")}
 
 
 def test_report_builds_table_and_figure(tree, tmp_path):
   args, _ = tree
-  script = report_script()
+  script = load_experiment()
   written = script.main(script.Args(results=args.results, out=tmp_path))
   table = (tmp_path / report.TABLE_NAME).read_text()
   for label in ("Random", "Expert", "C-GAIL k=0.1", "C-GAIL k=1", "C-GAIL k=10", "GAIL",
-                "AIRL", "BC", "DAgger"):
-    assert f"| {label} |" in table
+                "AIRL", "BC", "DAgger", "C-GAIL k=0.1, warm-started from BC",
+                "C-GAIL k=10, warm-started from BC", "GAIL, warm-started from BC"):
+    assert f"| {label} |" in table.split("# The paper's claims")[0]
+  claims = table.split("# The paper's claims")[1].split("# Provenance")[0]
+  assert "warm-started" not in claims.replace(report.WARM_NOTE, "")  # the paper's rows only
+  assert claims.count("| C-GAIL k=10 − GAIL |") == 3 and report.WARM_NOTE in claims
+  provenance_row = next(l for l in table.splitlines() if l.startswith(f"| {TASK} | 11 of 11"))
+  assert "(from scratch); `" in provenance_row and provenance_row.endswith(
+      " (warm-started) |")  # each group's recipe hash
   png = tmp_path / report.FIGURE_NAME
   assert written == [tmp_path / report.TABLE_NAME, png]
   assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -179,7 +208,8 @@ def test_figure1_plots_each_curve_against_env_steps_and_beside_it_wall_seconds(t
   assert (env_ax.get_xlabel(), wall_ax.get_xlabel()) == ("environment steps",
                                                           "wall-clock seconds")
   plotted = [m for m in tr.methods.values() if m.method in figure.FIGURE_METHODS]
-  assert len(plotted) == 4  # C-GAIL's three k and GAIL
+  labelled = [line for line in env_ax.get_lines() if not line.get_label().startswith("_")]
+  assert len(plotted) == 4 == len(labelled)  # C-GAIL's three k and GAIL, from scratch
   for m, env_line, wall_line in zip(plotted, env_ax.get_lines(), wall_ax.get_lines()):
     c = stats.mean_curve(m.curves, tr.reference)
     assert env_line.get_label() == wall_line.get_label() == m.label + results_tree.mark(m)
@@ -247,6 +277,11 @@ def _stale(run_dir):
      dict(methods=("cgail",)), "k '0,0.1,1,10', not '0.1,1,10'"),
     (lambda src, dst: _copy_run(src, dst, "bc", only=("config.json", "eval.json")),
      dict(methods=("bc",)), "runs/bc: no checkpoint: the run stopped before its first chunk"),
+    (lambda src, dst: _copy_run(src, dst, "cgail", as_name="cgail_warm",
+                                only=("config.json", "eval.json")),
+     dict(methods=("gail_warm", "cgail_warm")),
+     f"runs/cgail_warm/config.json: not the cgail_warm program's run: init_from_bc 0, not "
+     f"{WARM_BC}"),
     (lambda src, dst: _copy_run(src, dst, "bc"), dict(methods=("bc",), seeds=SEEDS + 1),
      f"seeds {SEEDS}, not {SEEDS + 1}"),
     (lambda src, dst: _stale(_copy_run(src, dst, "bc")), dict(methods=("bc",)),
@@ -291,41 +326,6 @@ def test_bc_dagger_table_from_results_reads_the_table1_runs(tree, capsys, tmp_pa
     script.main(script.Args(tasks=(TASK, "hopper"), from_results=args.results, save=False))
 
 
-def test_bc_dagger_table_names_each_programs_device_in_a_merged_tree():
-  script = bc_dagger_script()
-  run = {"device": "1x A (gpu); 1x NVIDIA H200 (gpu)", "date": "2026-12-13; 2026-12-14",
-         "programs": {"bc": {"device": "1x NVIDIA H200 (gpu)", "date": "2026-12-14"},
-                      "dagger": {}}}
-  bc, dagger = {"program": "bc"}, {"program": "dagger"}
-  assert script.program_device(run, run["programs"]["bc"]) == "1x NVIDIA H200 (gpu)"
-  assert script.program_device(dict(run, device="2x B (gpu)"), {}) == "2x B (gpu)"
-  data = {"hopper": {"run": dict(run, programs=dict(run["programs"], dagger={
-      "device": "1x A (gpu)", "date": "2026-12-13"})), "methods": {"bc": bc, "dagger": dagger}}}
-  assert script.made_on_of(data) == ("2026-12-14", "A+NVIDIA H200", 1)
-
-
-def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypatch):
-  real_run, calls = reproduce.runner.run, []
-
-  def run_then_die(config):
-    calls.append(config.algo)
-    if len(calls) == 2:
-      raise KeyboardInterrupt  # as a timeout's kill would end the process
-    return real_run(config)
-
-  monkeypatch.setattr(reproduce.runner, "run", run_then_die)
-  args = tiny(tmp_path, methods=("bc", "dagger"), bc_steps=200)
-  with pytest.raises(KeyboardInterrupt):
-    reproduce.reproduce(args, command="pytest")
-  task_dir = args.results / TASK
-  run = read_json(task_dir / "run.json")
-  assert calls == ["bc", "dagger"] and run["complete"] is False
-  assert list(run["programs"]) == ["bc"]
-  assert {d.name for d in task_dir.iterdir() if d.is_dir()} == {"bc"}
-  assert len(read_json(task_dir / "bc" / "eval.json")["returns"]) == SEEDS
-  assert "(incomplete" in report.render_report(report.load_results(args.results))
-
-
 def test_report_marks_only_the_merged_run_that_stopped(tree, tmp_path):
   args, _ = tree
   results = tmp_path / "results"
@@ -346,5 +346,3 @@ def test_report_marks_only_the_merged_run_that_stopped(tree, tmp_path):
   lines = report.render_report(report.load_results(results)).split("# Runs\n\n")[1].splitlines()
   assert "(incomplete" not in "\n".join(lines) and lines[2] == (
       f"- {TASK}: one of these runs stopped before all its programs ran")
-
-

@@ -4,6 +4,7 @@ summed over resumed sessions, merging programs between trees (merge_results.py) 
 reproduce_programs.sh's argument checks. tests/test_reproduce.py runs the pipeline."""
 
 import csv
+import dataclasses
 import importlib.util
 import json
 import subprocess
@@ -15,22 +16,47 @@ from cgail_jax.host import cli, rundir
 from paper import reproduce
 
 from conftest import ROOT
-from test_reproduce import TASK, read_json, tiny
+from test_reproduce import TASK, bc_dagger_script, read_json, tiny
 
 
 def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   ks = lambda methods: [p.config.k for p in reproduce.plan(tiny(tmp_path, methods=methods))]
-  assert ks(reproduce.METHODS) == ["0,0.1,1,10", "0", "0", "0"]
+  assert ks(reproduce.METHODS) == ["0,0.1,1,10", "0,0.1,1,10", "0", "0", "0"]
   assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
+  assert ks(("gail_warm",)) == ["0"] and ks(("cgail_warm", "bc")) == ["0.1,1,10", "0"]
+
+
+@pytest.mark.parametrize("env", ["ant", "halfcheetah", "walker2d", "hopper", "swimmer", TASK])
+def test_the_warm_program_is_the_cgail_program_started_from_bc(tmp_path, env):
+  from cgail_jax import recipes
+  from cgail_jax.host import build
+  args = reproduce.Args(env=env, runs_dir=tmp_path / "runs")
+  programs = {p.name: p for p in reproduce.plan(args)}
+  scratch, warm = programs["cgail"].config, programs["cgail_warm"].config
+  assert [m.name for m in programs["cgail_warm"].methods] == [
+      "cgail_warm_k0.1", "cgail_warm_k1", "cgail_warm_k10", "gail_warm"]
+  assert (warm.algo, warm.k, warm.seeds, warm.seed) == (scratch.algo, scratch.k, 5, 0)
+  assert (warm.chunks, warm.eval_episodes) == (scratch.chunks, scratch.eval_episodes)
+  resolved = build.imitation_recipe(warm)
+  assert build.imitation_recipe(scratch).init_from_bc == 0
+  if env in recipes.WARM_START:  # the task's warm recipe as run.py --recipe warm runs it
+    assert warm.recipe == "warm" and resolved == build.imitation_recipe(
+        build.RunConfig(env=env, recipe="warm"))
+  else:  # its own recipe, warm-started with the same BC steps
+    assert warm.recipe == "scratch" and resolved == dataclasses.replace(
+        build.imitation_recipe(scratch), init_from_bc=recipes.WARM_BC_STEPS)
+  assert resolved.init_from_bc == recipes.WARM_BC_STEPS > 0
+  args = dataclasses.replace(args, warm_bc_steps=300)
+  assert build.imitation_recipe(reproduce.plan(args)[1].config).init_from_bc == 300
 
 
 def test_policy_min_std_reaches_every_program(tmp_path):
   programs = reproduce.plan(tiny(tmp_path, policy_min_std=0.2))
-  assert [p.name for p in programs] == ["cgail", "airl", "bc", "dagger"]
-  assert [p.config.policy_min_std for p in programs] == [0.2] * 4
+  assert [p.name for p in programs] == ["cgail", "cgail_warm", "airl", "bc", "dagger"]
+  assert [p.config.policy_min_std for p in programs] == [0.2] * 5
   assert {p.config.policy_min_std for p in reproduce.plan(tiny(tmp_path))} == {None}
   programs = reproduce.plan(tiny(tmp_path, policy_min_std=0.2, policy_init_std=0.69))
-  assert [p.config.policy_init_std for p in programs] == [0.69] * 4
+  assert [p.config.policy_init_std for p in programs] == [0.69] * 5
 
 
 def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(tmp_path,
@@ -40,11 +66,15 @@ def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(
   monkeypatch.setitem(recipes.IMITATION, "halfcheetah", dataclasses.replace(
       recipes.IMITATION["halfcheetah"], matmul_precision="highest"))
   assert recipes.IMITATION[TASK].matmul_precision is None
-  for env, want in (("halfcheetah", "highest"), (TASK, None)):
-    programs = reproduce.plan(tiny(tmp_path, env=env))
-    assert [p.name for p in programs] == ["cgail", "airl", "bc", "dagger"]
-    # BC's and DAgger's too, which run.py alone leaves at JAX's own setting
-    assert [p.config.run_matmul_precision() for p in programs] == [want] * 4, env
+  monkeypatch.setitem(recipes.WARM_START, "halfcheetah", dataclasses.replace(
+      recipes.WARM_START["halfcheetah"], matmul_precision="high"))
+  for env, want, warm in (("halfcheetah", "highest", "high"), (TASK, None, None)):
+    programs = reproduce.plan(tiny(tmp_path, env=env, methods=("cgail", "airl", "bc", "dagger",
+                                                               "gail_warm")))
+    assert [p.name for p in programs] == ["cgail", "cgail_warm", "airl", "bc", "dagger"]
+    # BC's and DAgger's too, which run.py alone leaves at JAX's own setting; the warm
+    # program at its own recipe's
+    assert [p.config.run_matmul_precision() for p in programs] == [want, warm] + [want] * 3
 
 
 def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
@@ -55,10 +85,11 @@ def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
   deadline = limit(deadline_seconds=500.0)  # the last program: all that is left
   assert deadline(0.0) == 500.0 - margin and deadline(340.0) == 100.0 and deadline(480.0) == 0.0
   assert limit(deadline_seconds=500.0, max_seconds=30.0)(100.0) == 30.0
-  # baselines first, C-GAIL/GAIL last with what they leave
+  # baselines and the warm-started rows first, C-GAIL/GAIL last with what they leave
   names = [p.name for p in reproduce.plan(tiny(tmp_path))]
   order = sorted(names, key=reproduce.RUN_ORDER.index)
-  assert order == ["bc", "dagger", "airl", "cgail"]
+  assert order == ["bc", "dagger", "airl", "cgail_warm", "cgail"]
+  assert set(weights) == set(reproduce.RUN_ORDER)
   total = sum(weights.values())
   bc = limit("bc", tuple(order), deadline_seconds=500.0)(0.0)
   assert bc == pytest.approx((500.0 - margin) * weights["bc"] / total)
@@ -77,6 +108,7 @@ def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
     (lambda t: None, dict(methods=("gail", "ppo")), "expected distinct names"),
     (lambda t: None, dict(env="humanoidx"), "unknown task 'humanoidx'"),
     (lambda t: None, dict(deadline_seconds=0.0), "--deadline-seconds must be > 0"),
+    (lambda t: None, dict(warm_bc_steps=0), "--warm-bc-steps must be >= 1"),
     (lambda t: None, dict(policy_min_std=1.5), "--policy-min-std must be in (0, 1)"),
     (lambda t: None, dict(policy_init_std=5e-4), "--policy-init-std must be a number above"),
 ])
@@ -248,3 +280,16 @@ def test_a_row_takes_its_runs_hashes_only_where_every_session_recorded_the_same(
   old = reproduce.row_hashes({}, {"commit": "c"})  # a run from before the hashes: no guess
   assert old == {**dict.fromkeys(reproduce.HASH_KEYS), "hash_notes": dict.fromkeys(
       reproduce.HASH_KEYS, "not recorded: the run predates the hashes")}
+
+
+def test_bc_dagger_table_names_each_programs_device_in_a_merged_tree():
+  script = bc_dagger_script()
+  run = {"device": "1x A (gpu); 1x NVIDIA H200 (gpu)", "date": "2026-12-13; 2026-12-14",
+         "programs": {"bc": {"device": "1x NVIDIA H200 (gpu)", "date": "2026-12-14"},
+                      "dagger": {}}}
+  bc, dagger = {"program": "bc"}, {"program": "dagger"}
+  assert script.program_device(run, run["programs"]["bc"]) == "1x NVIDIA H200 (gpu)"
+  assert script.program_device(dict(run, device="2x B (gpu)"), {}) == "2x B (gpu)"
+  data = {"hopper": {"run": dict(run, programs=dict(run["programs"], dagger={
+      "device": "1x A (gpu)", "date": "2026-12-13"})), "methods": {"bc": bc, "dagger": dagger}}}
+  assert script.made_on_of(data) == ("2026-12-14", "A+NVIDIA H200", 1)

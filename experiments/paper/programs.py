@@ -23,7 +23,12 @@ episodes). Where ours differs in kind:
   steps, beta halving per round (imitation: 1e5 env steps, beta decay 0.7); 64 evaluation
   episodes (imitation: 50);
 * every program of a task runs at the matmul precision of the task's imitation recipe
-  (``matmul_precision``), BC's and DAgger's too, so that the rows share it.
+  (``matmul_precision``), BC's and DAgger's too, so that the rows share it;
+* the warm-started rows (``gail_warm``, ``cgail_warm``: one more program, the same k and
+  seeds) start from BC's policy: the task's ``recipes.WARM_START`` recipe where it has one
+  (``--recipe warm``, with its own precision), else its own recipe with the same BC warm
+  start (``recipes.WARM_BC_STEPS``). They are what a user would also pick, not the paper's
+  method, so the report's claims leave them out.
 
 The budgets differ in unit, so each has its own flag: ``--total-steps`` (env steps of
 GAIL, C-GAIL and AIRL), ``--bc-steps`` (BC gradient steps) and ``--dagger-steps`` (DAgger
@@ -42,14 +47,16 @@ from cgail_jax import envs, recipes
 from cgail_jax.data import experts
 from cgail_jax.host.config import RunConfig
 
-METHODS = ("cgail", "gail", "airl", "bc", "dagger")
+METHODS = ("cgail", "gail", "airl", "bc", "dagger", "gail_warm", "cgail_warm")
 CGAIL_KS = (0.1, 1.0, 10.0)
 _RUN = RunConfig()  # the runner's defaults
 # Under a deadline each program gets a share of the time left, in proportion to these
 # weights (its seconds alone on one card at Table 1's settings; docs/decisions.md) among the
-# programs still to run, so none is starved; C-GAIL runs last, with what the baselines leave.
-RUN_ORDER = ("bc", "dagger", "airl", "cgail")
-PROGRAM_WEIGHTS = {"bc": 56.0, "dagger": 101.0, "airl": 131.0, "cgail": 200.0}
+# programs still to run, so none is starved; the paper's C-GAIL runs last, with what the
+# others leave.
+RUN_ORDER = ("bc", "dagger", "airl", "cgail_warm", "cgail")
+PROGRAM_WEIGHTS = {"bc": 56.0, "dagger": 101.0, "airl": 131.0, "cgail": 200.0,
+                   "cgail_warm": 200.0}  # cgail_warm: not measured; the same runs as cgail's
 DEADLINE_MARGIN_S = 60.0
 # BC and DAgger: Table 1 takes their final score; a few points draw their curves
 BASELINE_EVAL_POINTS = 3
@@ -85,7 +92,13 @@ class Args:
   """Every method's starting policy std (None: softplus(0) + the floor; run.py's
   --policy-init-std)."""
   methods: tuple[str, ...] = METHODS
-  """Methods to run: any of cgail (k = 0.1, 1, 10), gail, airl, bc, dagger."""
+  """Methods to run: any of cgail (k = 0.1, 1, 10), gail, airl, bc, dagger, and gail_warm,
+  cgail_warm: GAIL and C-GAIL (the same k and seeds) warm-started from BC's policy, in one
+  more program (the task's --recipe warm where it has one, else its own recipe with the
+  same BC warm start)."""
+  warm_bc_steps: int | None = None
+  """BC steps warm-starting gail_warm's and cgail_warm's policy (None: the warm recipes',
+  recipes.WARM_BC_STEPS)."""
   results: Path = Path("results")
   """Results tree; this writes <results>/<env>/."""
   runs_dir: Path | None = None
@@ -103,14 +116,14 @@ class Args:
   """Whole task: this many seconds from the start less DEADLINE_MARGIN_S (the writing, and
   slack) are shared among the programs, each program's --max-seconds cut to its
   PROGRAM_WEIGHTS share of what is left when it starts, so a task aims at one device
-  command; bc, dagger, airl run first and C-GAIL/GAIL last, with what they leave
-  (RUN_ORDER). A program always runs one chunk, so it can overrun its share; the tree
+  command; bc, dagger, airl and the warm-started C-GAIL/GAIL run first and C-GAIL/GAIL last,
+  with what they leave (RUN_ORDER). A program always runs one chunk, so it can overrun its share; the tree
   written after each program stays."""
 
 
 class Method(NamedTuple):
   name: str             # results directory, e.g. "cgail_k0.1"
-  method: str           # one of report.METHODS
+  method: str           # one of results_tree.METHODS
   k: float              # the k of the program's runs it takes
   label: str
 
@@ -140,19 +153,26 @@ def plan(args: Args) -> list[Program]:
                 matmul_precision=recipe.matmul_precision if recipe else None)
   root, chosen, programs = runs_dir(args), set(args.methods), []
 
-  def add(name, algo, k, total, methods, eval_points=None):
+  def add(name, algo, k, total, methods, eval_points=None, **fields):
     cfg = RunConfig(algo=algo, k=k, total_steps=total, out=root / name,
-                    eval_points=eval_points, **common)
+                    eval_points=eval_points, **{**common, **fields})
     programs.append(Program(name, cfg, tuple(methods)))
 
-  shared = []  # GAIL is the k = 0 runs of the C-GAIL program
-  if "cgail" in chosen:
-    shared += [Method(f"cgail_k{k:g}", "cgail", k, f"C-GAIL k={k:g}") for k in CGAIL_KS]
-  if "gail" in chosen:
-    shared.append(Method("gail", "gail", 0.0, "GAIL"))
-  if shared:
-    ks = sorted(m.k for m in shared)
-    add("cgail", "cgail", ",".join(f"{k:g}" for k in ks), args.total_steps, shared)
+  def adversarial(name, cgail, gail, label="", **fields):
+    """The program whose k = 0 runs are GAIL's and the others C-GAIL's (each if chosen)."""
+    shared = []
+    if cgail in chosen:
+      shared += [Method(f"{cgail}_k{k:g}", cgail, k, f"C-GAIL k={k:g}{label}")
+                 for k in CGAIL_KS]
+    if gail in chosen:
+      shared.append(Method(gail, gail, 0.0, f"GAIL{label}"))
+    if shared:
+      ks = ",".join(f"{k:g}" for k in sorted(m.k for m in shared))
+      add(name, "cgail", ks, args.total_steps, shared, **fields)
+
+  adversarial("cgail", "cgail", "gail")
+  adversarial("cgail_warm", "cgail_warm", "gail_warm", label=", warm-started from BC",
+              **warm_start(args))
   if "airl" in chosen:
     add("airl", "airl", "0", args.total_steps, [Method("airl", "airl", 0.0, "AIRL")])
   if "bc" in chosen:
@@ -162,6 +182,16 @@ def plan(args: Args) -> list[Program]:
     add("dagger", "dagger", "0", args.dagger_steps,
         [Method("dagger", "dagger", 0.0, "DAgger")], args.baseline_eval_points)
   return programs
+
+
+def warm_start(args: Args) -> dict:
+  """The RunConfig fields of the warm-started program: the task's warm recipe (with its own
+  BC warm start and matmul precision) where it has one, else its own recipe with the warm
+  recipes' BC warm start; ``--warm-bc-steps`` over either."""
+  if args.env in recipes.WARM_START:
+    return dict(recipe="warm", init_from_bc=args.warm_bc_steps,
+                matmul_precision=recipes.WARM_START[args.env].matmul_precision)
+  return dict(init_from_bc=args.warm_bc_steps or recipes.WARM_BC_STEPS)
 
 
 def program_seconds(args: Args, elapsed: float, name: str,
@@ -182,6 +212,9 @@ def check(args: Args, programs: list[Program]) -> None:
   task_dir = args.results / args.env
   if args.deadline_seconds is not None and args.deadline_seconds <= 0:
     raise ValueError("--deadline-seconds must be > 0")
+  if args.warm_bc_steps is not None and args.warm_bc_steps < 1:
+    raise ValueError("--warm-bc-steps must be >= 1: the warm-started rows start from BC's "
+                     "policy")
   if task_dir.exists() and not args.force:
     raise FileExistsError(f"{task_dir}: results exist (pass --force to replace them, or "
                           "another --results)")

@@ -5,6 +5,9 @@ Programs (each one ``runner.run``, its k x seeds runs vmapped into one XLA progr
 * ``cgail``: algo cgail with k = 0, 0.1, 1, 10. The k = 0 runs are GAIL, so GAIL and
   controlled GAIL share every hyper-parameter, key and compiled step except k (the paper:
   "the same settings as in GAIL");
+* ``cgail_warm``: the same k and seeds warm-started from BC's policy (``gail_warm``,
+  ``cgail_warm_k0.1`` ...; the task's warm recipe where it has one, ``programs.warm_start``),
+  the rows a user would also pick; the report keeps them out of the paper's claims;
 * ``airl`` (k = 0), ``bc`` and ``dagger`` (these two evaluated after a few chunks only,
   ``BASELINE_EVAL_POINTS``: Table 1 takes their final score).
 
@@ -21,7 +24,8 @@ Written (the layout ``paper.results_tree`` reads)::
                                    session)
     <results>/<task>/reference.json  random and expert return mean/std (demo sidecar)
     <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
-                                   airl bc dagger; eval.json has the commit, code_hash,
+                                   airl bc dagger, cgail_warm_k0.1 ... gail_warm;
+                                   eval.json has the commit, code_hash,
                                    data_hash and recipe_hash its run ran (``row_hashes``;
                                    null, with hash_notes saying why, where not recorded)
     <results>/<task>/<program>-metrics.csv   the program's run's metrics.csv: every training
@@ -47,7 +51,7 @@ from cgail_jax.host import runner
 from paper.merge import PROVENANCE_KEYS, merge_programs
 from paper.programs import (BASELINE_EVAL_POINTS, CGAIL_KS, DEADLINE_MARGIN_S, METHODS,
                             PROGRAM_WEIGHTS, RUN_ORDER, Args, Method, Program, as_command,
-                            check, plan, program_seconds, runs_dir)
+                            check, plan, program_seconds, runs_dir, warm_start)
 from paper.task_tree import (COLLECT_KEYS, COLLECTED_NOTE, DEVICE_S_NOTE, HASH_KEYS,
                              REFERENCE_KEYS, collected_run, method_curves, method_eval,
                              metrics_name, reference, row_hashes, summary, write_method,
@@ -97,5 +101,5 @@ __all__ = [
     "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS", "RUN_ORDER", "as_command", "check",
     "collected_run", "merge_programs", "method_curves", "method_eval", "metrics_name", "plan",
     "program_seconds", "reference", "reproduce", "row_hashes", "runs_dir", "summary",
-    "write_method", "write_tree",
+    "warm_start", "write_method", "write_tree",
 ]

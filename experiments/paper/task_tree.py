@@ -31,8 +31,9 @@ COLLECTED_NOTE = ("collected: device_s is the summed training wall time of the r
                   "their sessions (the last time/wall_s of each metrics.csv, made cumulative: "
                   "chunks, compilation, evaluations, checkpoints; not the set-up before each "
                   "host loop), and so is wall_s; collect_wall_s is the collection's own")
-# config.json args a collected run must share with its program (its other settings stand).
-COLLECT_KEYS = ("env", "algo", "k", "seeds", "seed")
+# config.json args a collected run must share with its program (its other settings stand);
+# recipe and init_from_bc tell the warm-started program's run from the scratch one's.
+COLLECT_KEYS = ("env", "algo", "k", "seeds", "seed", "recipe", "init_from_bc")
 HASH_KEYS = results_tree.HASH_KEYS  # what a row records of the code, data, recipe it ran
 NO_HASHES = "not recorded: the run predates the hashes"
 
@@ -60,8 +61,12 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
                               f"(run it first, or drop {drop} from --methods)")
   run = rundir.RunDir(out)
   ran = run.config.get("args", {})
+  # records from before --recipe or init_from_bc: as build.from_record and ADDED_SETTINGS read them
+  seen = {**ran, "recipe": build.from_record(ran).recipe,
+          "init_from_bc": ran.get("init_from_bc") or 0}
   want = build.config_record(p.config)
-  wrong = [f"{k} {ran.get(k)!r}, not {want[k]!r}" for k in COLLECT_KEYS if ran.get(k) != want[k]]
+  wrong = [f"{k} {seen.get(k)!r}, not {want[k]!r}" for k in COLLECT_KEYS
+           if seen.get(k) != want[k]]
   if wrong:
     raise ValueError(f"{out}/{rundir.CONFIG}: not the {p.name} program's run: {'; '.join(wrong)} "
                      "(pass the --methods and --seeds it ran with, or another --runs-dir)")
@@ -113,7 +118,8 @@ def method_eval(m: Method, program: Program, run_eval: dict,
     raise ValueError(f"{program.config.out}/eval.json: no runs with k={m.k:g}")
   bc = program.config.algo == "bc"
   return {
-      "method": m.method, "k": m.k if m.method in ("cgail", "gail", "airl") else None,
+      "method": m.method,
+      "k": m.k if m.method in ("cgail", "gail", "airl", *results_tree.WARM_METHODS) else None,
       "label": m.label, "seeds": [r["seed"] for r in rows],
       "returns": [r["return_mean"] for r in rows],
       "return_stds": [r["return_std"] for r in rows],
