@@ -116,9 +116,9 @@ class Args:
   """Whole task: this many seconds from the start less DEADLINE_MARGIN_S (the writing, and
   slack) are shared among the programs, each program's --max-seconds cut to its
   PROGRAM_WEIGHTS share of what is left when it starts, so a task aims at one device
-  command; bc, dagger, airl and the warm-started C-GAIL/GAIL run first and C-GAIL/GAIL last,
-  with what they leave (RUN_ORDER). A program always runs one chunk, so it can overrun its share; the tree
-  written after each program stays."""
+  command; bc, dagger, airl and the warm-started C-GAIL/GAIL run first and C-GAIL/GAIL
+  last, with what they leave (RUN_ORDER). A program always runs one chunk, so it can overrun
+  its share; the tree written after each program stays."""
 
 
 class Method(NamedTuple):
