@@ -128,7 +128,8 @@ def test_a_tree_from_before_the_warm_rows_reports_the_same_without_them(tmp_path
   before = report.render_report(report.load_results(root))
   add_warm_rows(root / "hopper")
   now = report.render_report(report.load_results(root))
-  assert "warm" not in before and "| C-GAIL k=2, warm-started from BC |" in now
+  assert "warm" not in before and f"| {report.BEST_WARM_LABEL} |" in now
+  assert "| C-GAIL k=2, warm-started from BC |" not in now  # one warm C-GAIL row: its best k
   for heading in ("Table 1", "Normalised", "Learning speed", "Oscillation"):
     assert section(before, heading) == {
         k: v for k, v in section(now, heading).items() if "warm" not in k}, heading
@@ -166,8 +167,29 @@ def test_warm_rows_are_held_to_their_own_recipe_and_to_the_tasks_code_and_data(t
       f"refused hopper/gail_warm: recipe_hash {RECIPE[:12]}, not cgail_warm_k2's "
       f"{WARM[:12]} (a task's rows must share code, data and recipe)"]
   table = section(text, "Table 1")
-  assert "C-GAIL k=2, warm-started from BC" in table and "GAIL, warm-started from BC" not in table
+  assert report.BEST_WARM_LABEL in table and "GAIL, warm-started from BC" not in table
+  assert "chosen on these runs: Hopper k=2." in text  # k = 10's row was refused
   assert section(text, "Provenance")["Hopper"][0] == "5 of 8"
+
+
+def test_the_warm_c_gail_row_is_each_tasks_best_k_and_the_smaller_on_a_tie(tmp_path):
+  root = make_tree(tmp_path / "results", tasks=("ant", "hopper"))
+  for task, scores in (("ant", {2.0: 0.80, 10.0: 0.95}), ("hopper", {2.0: 0.9, 10.0: 0.9})):
+    for k, score in scores.items():
+      write_method(root / task, f"cgail_warm_k{k:g}", "cgail_warm", k,
+                   f"C-GAIL k={k:g}, warm-started from BC", to_return(task, [score] * 5),
+                   GAIL_CURVE)
+  results = report.load_results(root)
+  shown = {t: report.best_warm(tr) for t, tr in results.items()}
+  assert [shown[t].methods[report.BEST_WARM].k for t in ("ant", "hopper")] == [10.0, 2.0]
+  best = shown["ant"].methods[report.BEST_WARM]
+  assert best.returns.tolist() == results["ant"].methods["cgail_warm_k10"].returns.tolist()
+  text = report.render_report(results)
+  assert "chosen on these runs: Ant k=10, Hopper k=2." in text
+  assert report.normalized_markdown(shown).count(report.BEST_WARM_LABEL) == 1
+  # the provenance still counts every row the tree holds
+  assert "cgail_warm_k2" in results["ant"].methods and len(shown["ant"].methods) == len(
+      results["ant"].methods) - 1
 
 
 def test_each_jobs_device_seconds_are_summed_per_kind_of_device(tmp_path):

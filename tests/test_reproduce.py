@@ -185,8 +185,7 @@ def test_report_builds_table_and_figure(tree, tmp_path):
   written = script.main(script.Args(results=args.results, out=tmp_path))
   table = (tmp_path / report.TABLE_NAME).read_text()
   for label in ("Random", "Expert", "C-GAIL k=0.1", "C-GAIL k=1", "C-GAIL k=10", "GAIL",
-                "AIRL", "BC", "DAgger", "C-GAIL k=0.1, warm-started from BC",
-                "C-GAIL k=10, warm-started from BC", "GAIL, warm-started from BC"):
+                "AIRL", "BC", "DAgger", report.BEST_WARM_LABEL, "GAIL, warm-started from BC"):
     assert f"| {label} |" in table.split("# The paper's claims")[0]
   claims = table.split("# The paper's claims")[1].split("# Provenance")[0]
   assert "warm-started" not in claims.replace(report.WARM_NOTE, "")  # the paper's rows only

@@ -12,8 +12,9 @@ import numpy as np
 
 from paper.figure import FIGURE_METHODS, plot_figure1
 from paper.provenance_table import provenance_markdown, runs_lines
-from paper.results_tree import (CURVE_COLUMNS, CUT_MARK, FIGURE_NAME, METHODS, TABLE_NAME,
-                                TASK_NAMES, TASK_ORDER, WARM_METHODS, Curves, MethodResult,
+from paper.results_tree import (BEST_WARM, BEST_WARM_LABEL, CURVE_COLUMNS, CUT_MARK,
+                                FIGURE_NAME, METHODS, TABLE_NAME, TASK_NAMES, TASK_ORDER,
+                                WARM_METHODS, Curves, MethodResult, best_warm,
                                 Reference, TaskResults, load_curves, load_method,
                                 load_reference, load_results, load_task, method_order,
                                 normalize, survey, task_order)
@@ -250,34 +251,47 @@ def _has_warm(results: dict[str, TaskResults]) -> bool:
   return any(m.method in WARM_METHODS for tr in results.values() for m in tr.methods.values())
 
 
+def best_warm_line(shown: dict[str, TaskResults]) -> list[str]:
+  """The k each task's warm-started C-GAIL row took (none where no task has the row)."""
+  picks = [f"{TASK_NAMES.get(t, t)} k={tr.methods[BEST_WARM].k:g}"
+           for t, tr in shown.items() if BEST_WARM in tr.methods]
+  if not picks:
+    return []
+  return [f"{BEST_WARM_LABEL}: per task, the k of the warm-started program whose seeds' mean "
+          f"final return is highest, chosen on these runs: {', '.join(picks)}.", ""]
+
+
 def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD) -> str:
-  """The whole table1.md."""
+  """The whole table1.md. The tables show one warm-started C-GAIL row, each task's best k
+  (``best_warm``); the claims and the provenance read every row."""
   seed_counts = sorted({len(m.seeds) for tr in results.values() for m in tr.methods.values()})
   seeds = "/".join(map(str, seed_counts)) or "0"
-  cuts = cut_lines(results)
+  shown = {t: best_warm(tr) for t, tr in results.items()}
+  cuts = cut_lines(shown)
   parts = [
       TITLE, "",
-      table1_markdown(results), "",
+      table1_markdown(shown), "",
+      *best_warm_line(shown),
       "Random and Expert: mean ± std over evaluation episodes (reference.json, from the demo "
       f"sidecar). Methods: mean ± std (ddof=0) over the {seeds} seeds' final mean evaluation "
       "returns. —: not run." + (f" {CUT_MARK.strip()}: stopped by its time limit before "
                                 "its last chunk, so at fewer steps than asked:"
                                 if cuts else ""), *cuts, "",
       "# Normalised score: mean / IQM [95% CI of the IQM]", "",
-      normalized_markdown(results), "",
+      normalized_markdown(shown), "",
       "Per seed (return - random mean) / (expert mean - random mean). IQM: 25% trimmed mean "
       "(rliable; with 5 seeds the mean of the middle 3). CI: percentile bootstrap over seeds, "
       f"stratified by task, {BOOTSTRAP_REPS} draws, seed {BOOTSTRAP_SEED}.", "",
       f"# Learning speed: env steps (wall s) from which the normalised return stays > "
       f"{threshold:g}", "",
-      learning_speed_markdown(results, threshold), "",
+      learning_speed_markdown(shown, threshold), "",
       "Seed-mean normalised curve (curves.csv) at the env steps all seeds evaluated at; the "
       "first evaluation after which it stays above the threshold to the last one. wall s: "
       "seed mean. BC's are counted in gradient steps (it takes no environment steps). never: "
       "it does not; —: no curves; †: as above.", "",
       f"# Oscillation: std of the normalised score over the last {LAST_FRACTION:.0%} of "
       "training", "",
-      oscillation_markdown(results), "",
+      oscillation_markdown(shown), "",
       "Per seed, the population std of its normalised curve over the evaluations at env steps "
       f">= {1 - LAST_FRACTION:g} x its last one; mean ± std over seeds. With few evaluations "
       "per run it rests on few points (at 10 chunks, the last 2 or 3; a run cut after one "
@@ -307,7 +321,8 @@ __all__ = [  # with the names re-exported from results_tree, stats and figure
     "BOOTSTRAP_REPS", "BOOTSTRAP_SEED", "CI_SIZE", "CURVE_COLUMNS", "CUT_MARK", "Crossing",
     "Curves", "FIGURE_METHODS", "FIGURE_NAME", "LAST_FRACTION", "METHODS", "MeanCurve",
     "MethodResult", "Reference", "TABLE_NAME", "TASK_NAMES", "TASK_ORDER", "THRESHOLD", "TITLE",
-    "TaskResults", "WARM_METHODS", "WARM_NOTE", "bootstrap_ci", "claims_markdown",
+    "TaskResults", "WARM_METHODS", "WARM_NOTE", "BEST_WARM", "BEST_WARM_LABEL", "best_warm",
+    "best_warm_line", "bootstrap_ci", "claims_markdown",
     "cut_lines", "difference_ci",
     "first_sustained_crossing", "iqm",
     "last_part", "learning_speed", "learning_speed_markdown", "load_curves", "load_method",

@@ -182,6 +182,23 @@ def method_order(m: MethodResult) -> tuple:
   return METHODS.index(m.method), m.k if m.k is not None else 0.0, m.name
 
 
+BEST_WARM = "cgail_warm_best"  # the tables' one warm-started C-GAIL row: each task's best k
+BEST_WARM_LABEL = "C-GAIL (best k), warm-started from BC"
+
+
+def best_warm(tr: TaskResults) -> TaskResults:
+  """``tr`` with its warm-started C-GAIL rows (one per k) as one: the k whose seeds' mean
+  final return is highest (on a tie the smaller k), the row a user would pick. It is chosen
+  on the runs it reports, so it flatters; the paper's rows are left as they are."""
+  warm = [m for m in tr.methods.values() if m.method == "cgail_warm"]
+  if not warm:
+    return tr
+  best = max(warm, key=lambda m: (float(np.mean(m.returns)), -m.k))
+  kept = [m for m in tr.methods.values() if m.method != "cgail_warm"]
+  kept.append(best._replace(name=BEST_WARM, label=BEST_WARM_LABEL))
+  return tr._replace(methods={m.name: m for m in sorted(kept, key=method_order)})
+
+
 def task_order(task: str) -> tuple:
   return (TASK_ORDER.index(task), "") if task in TASK_ORDER else (len(TASK_ORDER), task)
 
