@@ -33,7 +33,10 @@
 #   sequential env steps).
 # PLAN p: a task that is not built in (issue 61), on each task of TASKS (default:
 #   playground:CheetahRun): its expert from its recipe (for CheetahRun HalfCheetah's, under
-#   brax's PPO as HalfCheetah's expert was) at 1024 envs, kept as data/experts/<name>, then
+#   brax's PPO as HalfCheetah's expert was) at 2048 envs, a Playground task with the scalars
+#   Playground tunes brax's PPO to on its Control Suite tasks (config/dm_control_suite_params.py:
+#   discount 0.995, reward scale 10, entropy 1e-2, lr 1e-3; its sizes differ from the recipe's
+#   and are not flags), kept as data/experts/<name>, then
 #   32 demos from it as data/demos/<name>.npz, both copied to OUT; plan t then runs it (K
 #   sets t's k list, e.g. K=0,10). Playground tasks need its wheels on the card: carry
 #   .whl-playground (playground 0.2.0, lxml, mediapy; MJX's JAX implementation needs no
@@ -82,8 +85,11 @@ if [ "$plan" = t ]; then
 elif [ "$plan" = p ]; then
   for task in ${TASKS:-playground:CheetahRun}; do
     name=$(python -c "from cgail_jax import envs; print(envs.file_name('$task'))") || exit 2
+    tuned=()
+    [[ $task == playground:* ]] && tuned=(--discount 0.995 --reward-scale 10 \
+      --entropy-cost 1e-2 --learning-rate 1e-3)
     timeout $((seconds + 30)) python experiments/train_expert.py --env "$task" --ppo brax \
-      --num-envs 1024 --max-seconds "$seconds" --out "$out/expert_$name" \
+      --num-envs 2048 "${tuned[@]}" --max-seconds "$seconds" --out "$out/expert_$name" \
       --save-expert "data/experts/$name" > "$out/expert_$name.log" 2>&1
     log "train_expert.py $task" $?
     timeout $((seconds + 30)) python experiments/make_demos.py --env "$task" \
