@@ -71,11 +71,14 @@ search() {  # task tag ppo static grid [recipe_search's other flags]; 256 envs a
     > "$out/search_${task}_$tag.log" 2>&1
   log "search $task $tag" $?
 }
+file_name() {  # the name a task's files go by (envs.file_name), the task passed as argv
+  python -c 'import sys; from cgail_jax import envs; print(envs.file_name(sys.argv[1]))' "$1"
+}
 default() {  # task [run.py's other flags]
   local task=$1
   shift
   local name
-  name=$(python -c "from cgail_jax import envs; print(envs.file_name('$task'))") || return
+  name=$(file_name "$task") || return
   timeout $((seconds + 30)) python experiments/run.py --env "$task" --k "${K:-0,0.1,1,10}" \
     --seeds 5 --max-seconds "$seconds" --out "$out/run_$name" "$@" > "$out/run_$name.log" 2>&1
   log "run.py $task" $?
@@ -84,7 +87,7 @@ if [ "$plan" = t ]; then
   for task in ${TASKS:-halfcheetah}; do default "$task"; done
 elif [ "$plan" = p ]; then
   for task in ${TASKS:-playground:CheetahRun}; do
-    name=$(python -c "from cgail_jax import envs; print(envs.file_name('$task'))") || exit 2
+    name=$(file_name "$task") || exit 2
     tuned=()
     [[ $task == playground:* ]] && tuned=(--discount 0.995 --reward-scale 10 \
       --entropy-cost 1e-2 --learning-rate 1e-3)
