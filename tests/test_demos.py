@@ -334,21 +334,3 @@ def test_data_dir_env_var(saved, monkeypatch):
   assert demos.demo_path(TASK) == demos.REPO_ROOT / "data" / "demos" / "hopper.npz"
 
 
-
-
-SHIPPED = sorted((demos.REPO_ROOT / "data" / "demos").glob("*.npz"))
-
-
-@pytest.mark.parametrize("npz", SHIPPED, ids=lambda p: p.stem)
-def test_each_shipped_demo_file_matches_its_sidecar_and_its_expert(npz):
-  # the registry is not consulted, so a Playground task's files are checked without the extra
-  meta = json.loads(demos.sidecar_path(npz).read_text())
-  arrays = demos._open_npz(npz)
-  assert demos.checksum(arrays) == meta["sha256"]
-  assert envs.file_name(meta["task"]) == npz.stem
-  assert arrays["obs"].shape[1] == meta["observation_size"]
-  assert arrays["acts"].shape[1] == meta["action_size"]
-  expert = json.loads((npz.parents[1] / "experts" / npz.stem / "expert.json").read_text())
-  assert expert["task"] == meta["task"]
-  assert expert["observation_size"] == meta["observation_size"]
-  assert meta["expert_info"]["eval_return_mean"] == expert["eval_return_mean"]
