@@ -56,8 +56,8 @@ def main(args: Args) -> list[Path]:
   if existing and not args.force:
     raise FileExistsError(f"{existing[0]}: exists and is not a report's (pass --force to "
                           "replace it, or another --out)")
-  _, skipped = report.survey(args.results)
-  results = report.load_results(args.results)
+  tasks, skipped = report.survey(args.results)
+  results = report.load_results(args.results, tasks)
   text = report.render_report(results, args.threshold)
   out.mkdir(parents=True, exist_ok=True)
   paths[0].write_text(text)

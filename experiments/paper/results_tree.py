@@ -330,10 +330,12 @@ def survey(root: str | Path) -> tuple[list[str], list[str]]:
   return sorted(tasks, key=task_order), skipped
 
 
-def load_results(root: str | Path) -> dict[str, TaskResults]:
-  """The task trees under ``root`` (``survey``) in the paper's column order; other folders
-  (results/dynamics, a folder of probes or of run directories) are skipped."""
-  tasks, _ = survey(root)
+def load_results(root: str | Path, tasks: list[str] | None = None) -> dict[str, TaskResults]:
+  """The task trees under ``root`` (``survey``'s, unless the caller has them as ``tasks``)
+  in the paper's column order; other folders (results/dynamics, a folder of probes or of
+  run directories) are skipped."""
+  if tasks is None:
+    tasks, _ = survey(root)
   if not tasks:
     raise ValueError(f"{root}: no task directories (<task>/reference.json) found")
   return {t: load_task(Path(root) / t) for t in tasks}
