@@ -24,6 +24,10 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   assert ks(reproduce.METHODS) == ["0,0.1,1,10", "0,0.1,1,10", "0", "0", "0"]
   assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
   assert ks(("gail_warm",)) == ["0"] and ks(("cgail_warm", "bc")) == ["0.1,1,10", "0"]
+  # the warm-started rows at one k picked beforehand: one program of GAIL and that k
+  warm = reproduce.plan(tiny(tmp_path, methods=("gail_warm", "cgail_warm"), warm_ks=(10.0,)))
+  assert [p.config.k for p in warm] == ["0,10"]
+  assert [m.name for m in warm[0].methods] == ["cgail_warm_k10", "gail_warm"]
 
 
 @pytest.mark.parametrize("env", ["ant", "halfcheetah", "walker2d", "hopper", "swimmer", TASK])
@@ -109,6 +113,8 @@ def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
     (lambda t: None, dict(env="humanoidx"), "unknown task 'humanoidx'"),
     (lambda t: None, dict(deadline_seconds=0.0), "--deadline-seconds must be > 0"),
     (lambda t: None, dict(warm_bc_steps=0), "--warm-bc-steps must be >= 1"),
+    (lambda t: None, dict(warm_ks=(5.0,)), "--warm-ks 5: expected distinct values among"),
+    (lambda t: None, dict(warm_ks=()), "--warm-ks (none): expected"),
     (lambda t: None, dict(policy_min_std=1.5), "--policy-min-std must be in (0, 1)"),
     (lambda t: None, dict(policy_init_std=5e-4), "--policy-init-std must be a number above"),
 ])

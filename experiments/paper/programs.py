@@ -96,6 +96,9 @@ class Args:
   cgail_warm: GAIL and C-GAIL (the same k and seeds) warm-started from BC's policy, in one
   more program (the task's --recipe warm where it has one, else its own recipe with the
   same BC warm start)."""
+  warm_ks: tuple[float, ...] = CGAIL_KS
+  """The k of cgail_warm's rows: all three, or the one a user would pick, chosen beforehand
+  from earlier warm-started runs (fewer runs in the warm program, the same GAIL row)."""
   warm_bc_steps: int | None = None
   """BC steps warm-starting gail_warm's and cgail_warm's policy (None: the warm recipes',
   recipes.WARM_BC_STEPS)."""
@@ -158,20 +161,19 @@ def plan(args: Args) -> list[Program]:
                     eval_points=eval_points, **{**common, **fields})
     programs.append(Program(name, cfg, tuple(methods)))
 
-  def adversarial(name, cgail, gail, label="", **fields):
+  def adversarial(name, cgail, gail, ks, label="", **fields):
     """The program whose k = 0 runs are GAIL's and the others C-GAIL's (each if chosen)."""
     shared = []
     if cgail in chosen:
-      shared += [Method(f"{cgail}_k{k:g}", cgail, k, f"C-GAIL k={k:g}{label}")
-                 for k in CGAIL_KS]
+      shared += [Method(f"{cgail}_k{k:g}", cgail, k, f"C-GAIL k={k:g}{label}") for k in ks]
     if gail in chosen:
       shared.append(Method(gail, gail, 0.0, f"GAIL{label}"))
     if shared:
       ks = ",".join(f"{k:g}" for k in sorted(m.k for m in shared))
       add(name, "cgail", ks, args.total_steps, shared, **fields)
 
-  adversarial("cgail", "cgail", "gail")
-  adversarial("cgail_warm", "cgail_warm", "gail_warm", label=", warm-started from BC",
+  adversarial("cgail", "cgail", "gail", CGAIL_KS)
+  adversarial("cgail_warm", "cgail_warm", "gail_warm", args.warm_ks, label=", warm-started from BC",
               **warm_start(args))
   if "airl" in chosen:
     add("airl", "airl", "0", args.total_steps, [Method("airl", "airl", 0.0, "AIRL")])
@@ -212,6 +214,10 @@ def check(args: Args, programs: list[Program]) -> None:
   task_dir = args.results / args.env
   if args.deadline_seconds is not None and args.deadline_seconds <= 0:
     raise ValueError("--deadline-seconds must be > 0")
+  if (not args.warm_ks or len(set(args.warm_ks)) != len(args.warm_ks)
+      or any(k not in CGAIL_KS for k in args.warm_ks)):
+    raise ValueError(f"--warm-ks {' '.join(f'{k:g}' for k in args.warm_ks) or '(none)'}: "
+                     f"expected distinct values among {', '.join(f'{k:g}' for k in CGAIL_KS)}")
   if args.warm_bc_steps is not None and args.warm_bc_steps < 1:
     raise ValueError("--warm-bc-steps must be >= 1: the warm-started rows start from BC's "
                      "policy")
