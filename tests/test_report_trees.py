@@ -66,8 +66,8 @@ def stamp(root, task, names, **hashes):
   for name in names:
     path = root / task / name / "eval.json"
     row = json.loads(path.read_text())
-    row.update({"code_hash": CODE, "data_hash": DATA, "recipe_hash": RECIPE,
-                "commit": "abcdef0123", "hash_notes": {}}, **hashes)
+    row.update({"code_hash": CODE, "data_hash": DATA, "task_data_hash": DATA,
+                "recipe_hash": RECIPE, "commit": "abcdef0123", "hash_notes": {}}, **hashes)
     path.write_text(json.dumps(row))
 
 
@@ -80,7 +80,7 @@ def test_rows_that_share_their_hashes_are_kept_and_the_table_names_them(tmp_path
   results = report.load_results(root)
   assert results["hopper"].refused == () and list(results["hopper"].methods) == [
       "cgail_k0.1", "cgail_k2", "cgail_k10", "gail", "bc"]
-  assert results["hopper"].hashes == {"code_hash": CODE, "data_hash": DATA,
+  assert results["hopper"].hashes == {"code_hash": CODE, "task_data_hash": DATA,
                                       "recipe_hash": RECIPE}
   prov = section(report.render_report(results), "Provenance")
   assert prov["Hopper"] == ["5 of 5", "abcdef0", f"`{CODE[:12]}`", f"`{DATA[:12]}`",
@@ -109,6 +109,20 @@ def test_a_row_whose_hash_differs_is_refused_with_one_line(tmp_path, capsys):
   assert "BC" not in table and table["GAIL"][0] == "—"  # refused rows count nowhere
   assert section(text, "Provenance")["Hopper"][0] == "4 of 5"
   assert "C-GAIL k=2 − BC" not in text  # no BC row left to compare with
+
+
+def test_rows_are_held_to_their_tasks_own_data_not_all_of_data(tmp_path):
+  """Another task's files shipped between two programs change data/'s hash, not the task's:
+  the row is kept; a row that read other demos or another expert of the task is refused."""
+  root = make_tree(tmp_path / "results")
+  stamp(root, "hopper", HOPPER_ROWS[:-1])
+  stamp(root, "hopper", ["bc"], data_hash="0da7a" * 8)
+  assert list(report.load_results(root)["hopper"].methods) == list(HOPPER_ROWS)
+  stamp(root, "hopper", ["bc"], task_data_hash="0da7a" * 8)
+  tr = report.load_results(root)["hopper"]
+  assert "bc" not in tr.methods and tr.refused == (
+      f"refused hopper/bc: task_data_hash {('0da7a' * 8)[:12]}, not cgail_k0.1's "
+      f"{DATA[:12]} (a task's rows must share code, data and recipe)",)
 
 
 WARM = "3a6f" * 16  # the warm-started rows' recipe: another by design

@@ -172,6 +172,9 @@ def test_every_row_records_the_code_data_and_task_recipe_it_ran(tree):
   rows = [read_json(tree[1] / n / "eval.json") for n in METHOD_DIRS]
   assert {(r["code_hash"], r["data_hash"], str(r["hash_notes"])) for r in rows} == {
       (here["code_hash"], here["data_hash"], "{}")}  # one code, one data, for every program
+  from paper import task_data  # and the task's own files, read from disk
+  assert {r["task_data_hash"] for r in rows} == {
+      task_data.hash_from_disk(TASK, ROOT / "data")} != {None}
   recipe = {n: r["recipe_hash"] for n, r in zip(METHOD_DIRS, rows)}
   hashes = lambda p: read_json(tree[0].runs_dir / p / "config.json")["hashes"]["recipe_hash"]
   # one for BC's, DAgger's, AIRL's conditions too; the warm rows' recipe is their own

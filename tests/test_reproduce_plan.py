@@ -284,8 +284,8 @@ def test_a_row_takes_its_runs_hashes_only_where_every_session_recorded_the_same(
   assert reproduce.row_hashes({"hashes": absent}, {"hashes": absent}) == {
       **h, "data_hash": None, "hash_notes": {"data_hash": "no data/ at /x"}}
   old = reproduce.row_hashes({}, {"commit": "c"})  # a run from before the hashes: no guess
-  assert old == {**dict.fromkeys(reproduce.HASH_KEYS), "hash_notes": dict.fromkeys(
-      reproduce.HASH_KEYS, "not recorded: the run predates the hashes")}
+  assert old == {**dict.fromkeys(reproduce.RUN_HASH_KEYS), "hash_notes": dict.fromkeys(
+      reproduce.RUN_HASH_KEYS, "not recorded: the run predates the hashes")}
 
 
 def test_bc_dagger_table_names_each_programs_device_in_a_merged_tree():

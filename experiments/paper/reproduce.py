@@ -26,8 +26,10 @@ Written (the layout ``paper.results_tree`` reads)::
     <results>/<task>/<method>/eval.json, curves.csv   cgail_k0.1 cgail_k1 cgail_k10 gail
                                    airl bc dagger, cgail_warm_k0.1 ... gail_warm;
                                    eval.json has the commit, code_hash,
-                                   data_hash and recipe_hash its run ran (``row_hashes``;
-                                   null, with hash_notes saying why, where not recorded)
+                                   data_hash and recipe_hash its run ran, and
+                                   task_data_hash, the task's own files in that data
+                                   (``row_hashes``; null, with hash_notes saying why,
+                                   where not recorded)
     <results>/<task>/<program>-metrics.csv   the program's run's metrics.csv: every training
                                    scalar per chunk, the discriminator's also per run
                                    (runner.PER_RUN_METRICS)
@@ -53,6 +55,7 @@ from paper.programs import (BASELINE_EVAL_POINTS, CGAIL_KS, DEADLINE_MARGIN_S, M
                             PROGRAM_WEIGHTS, RUN_ORDER, Args, Method, Program, as_command,
                             check, plan, program_seconds, runs_dir, warm_start)
 from paper.task_tree import (COLLECT_KEYS, COLLECTED_NOTE, DEVICE_S_NOTE, HASH_KEYS,
+                             RUN_HASH_KEYS,
                              REFERENCE_KEYS, collected_run, method_curves, method_eval,
                              metrics_name, reference, row_hashes, summary, write_method,
                              write_tree)
@@ -97,7 +100,7 @@ def reproduce(args: Args, command: str | None = None) -> Path:
 
 __all__ = [
     "Args", "BASELINE_EVAL_POINTS", "CGAIL_KS", "COLLECTED_NOTE", "COLLECT_KEYS",
-    "DEADLINE_MARGIN_S", "DEVICE_S_NOTE", "HASH_KEYS", "METHODS", "Method", "PROGRAM_WEIGHTS",
+    "DEADLINE_MARGIN_S", "DEVICE_S_NOTE", "HASH_KEYS", "RUN_HASH_KEYS", "METHODS", "Method", "PROGRAM_WEIGHTS",
     "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS", "RUN_ORDER", "as_command", "check",
     "collected_run", "merge_programs", "method_curves", "method_eval", "metrics_name", "plan",
     "program_seconds", "reference", "reproduce", "row_hashes", "runs_dir", "summary",

@@ -34,7 +34,9 @@ CURVE_COLUMNS = ("seed", "env_steps", "wall_s", "return")
 TABLE_NAME, FIGURE_NAME = "table1.md", "figure1.png"
 CUT_MARK = " †"  # beside a cell or legend entry whose run a time limit stopped early
 # What a row records of the code, data and task recipe it ran; a task's rows must share them
-HASH_KEYS = ("code_hash", "data_hash", "recipe_hash")
+# what a task's rows must share: the code, the task's own data (its demos and expert, not
+# all of data/: another task's files change that; paper.task_data) and the recipe
+HASH_KEYS = ("code_hash", "task_data_hash", "recipe_hash")
 
 
 class Reference(NamedTuple):

@@ -18,7 +18,7 @@ from cgail_jax import checkpoint
 from cgail_jax.data import demos, scores
 from cgail_jax.host import build, cli, rundir
 from cgail_jax.host.config import RunConfig
-from paper import results_tree
+from paper import results_tree, task_data
 from paper.programs import Args, Method, Program, as_command, runs_dir
 
 REFERENCE_KEYS = ("random_return_mean", "random_return_std", "expert_return_mean",
@@ -34,7 +34,8 @@ COLLECTED_NOTE = ("collected: device_s is the summed training wall time of the r
 # config.json args a collected run must share with its program (its other settings stand);
 # recipe and init_from_bc tell the warm-started program's run from the scratch one's.
 COLLECT_KEYS = ("env", "algo", "k", "seeds", "seed", "recipe", "init_from_bc")
-HASH_KEYS = results_tree.HASH_KEYS  # what a row records of the code, data, recipe it ran
+HASH_KEYS = results_tree.HASH_KEYS  # what a task's rows must share: code, its data, recipe
+RUN_HASH_KEYS = ("code_hash", "data_hash", "recipe_hash")  # what a run records (provenance)
 NO_HASHES = "not recorded: the run predates the hashes"
 
 
@@ -72,11 +73,15 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
                      "(pass the --methods and --seeds it ran with, or another --runs-dir)")
   evaluated = checkpoint.read_json(out / "eval.json")
   latest = run.latest_checkpoint()
+  done = evaluated.get("chunks_done")
+  if latest is None and isinstance(done, int) and done >= 1 and done == evaluated.get("chunks"):
+    # a copy of a finished run kept without its checkpoints (results/scratch/<task>): its
+    # eval.json is of its last chunk, as no chunk came after
+    latest = (done, None)
   if latest is None:
     raise ValueError(f"{out}: no checkpoint: the run stopped before its first chunk ended; "
                      f"run the {p.name} program again (without --collect)")
   chunk, _ = latest
-  done = evaluated.get("chunks_done")
   if not isinstance(done, int) or done < chunk:
     raise ValueError(f"{out}: eval.json is older than the last checkpoint (chunk {chunk}): the "
                      "run was stopped mid-chunk; finish it with experiments/run.py --resume "
@@ -92,19 +97,26 @@ def _label(k: float, seed: int) -> str:
   return f"k={k:g},seed={seed}"
 
 
-def row_hashes(first: dict, last: dict) -> dict:
-  """A row's ``HASH_KEYS`` from its run's config.json (``first``, the first session's) and
-  eval.json (``last``): each where both sessions recorded the same, else None with its
-  reason in ``hash_notes`` (never a made-up hash)."""
+def row_hashes(first: dict, last: dict, task: str | None = None) -> dict:
+  """A row's hashes from its run's config.json (``first``, the first session's) and
+  eval.json (``last``): each of ``RUN_HASH_KEYS`` where both sessions recorded the same,
+  else None with its reason in ``hash_notes`` (never a made-up hash); then, for ``task``,
+  ``task_data_hash``, the hash of that task's own files in the data tree the run recorded
+  (``task_data``), which ``results_tree.accept`` compares in place of ``data_hash``."""
   a, b = first.get("hashes") or {}, last.get("hashes") or {}
   out, notes = {}, {}
-  for key in HASH_KEYS:
+  for key in RUN_HASH_KEYS:
     out[key] = b.get(key) if a.get(key) == b.get(key) else None
     if b.get(key) is None:
       notes[key] = (b.get("hash_notes") or {}).get(key, NO_HASHES)
     elif a.get(key) != b.get(key):
       notes[key] = (f"the run was resumed under another one: first session "
                     f"{a.get(key)}, last {b.get(key)}")
+  if task is not None:
+    out["task_data_hash"], note = (task_data.task_data_hash(task, out["data_hash"])
+                                   if out["data_hash"] else (None, notes["data_hash"]))
+    if note:
+      notes["task_data_hash"] = note
   return {**out, "hash_notes": notes}
 
 
@@ -131,7 +143,7 @@ def method_eval(m: Method, program: Program, run_eval: dict,
       "wall_s": run_eval["wall_s_this_session"] if wall_s is None else wall_s,
       "program": program.name, "algo": program.config.algo,
       "run_dir": str(program.config.out), "commit": run_eval.get("commit"),
-      **row_hashes(first or {}, run_eval)}
+      **row_hashes(first or {}, run_eval, program.config.env)}
 
 
 def method_curves(m: Method, run_dir: Path, seeds: list[int]) -> list[tuple]:
