@@ -250,6 +250,21 @@ def test_collect_rebuilds_the_tree_from_the_run_directories(tree, tmp_path, caps
   assert "C-GAIL k=10" in capsys.readouterr().out  # the summary
 
 
+def test_collect_takes_a_finished_run_kept_without_its_checkpoints(tree, tmp_path):
+  """A committed copy of a run (config.json, eval.json, metrics.csv: results/scratch/<task>)
+  gives the rows the whole run directory gives."""
+  args, task_dir = tree
+  for program in ("cgail", "bc"):
+    _copy_run(args.runs_dir, tmp_path / "runs", program,
+              only=("config.json", "eval.json", "metrics.csv"))
+  again = reproduce.reproduce(tiny(tmp_path, collect=True, methods=("cgail", "gail", "bc")))
+  for name in ("gail", "cgail_k10", "bc"):
+    a, b = (read_json(t / name / "eval.json") for t in (task_dir, again))
+    assert {k: v for k, v in a.items() if k not in ("wall_s", "run_dir")} == {
+        k: v for k, v in b.items() if k not in ("wall_s", "run_dir")}
+    assert (again / name / "curves.csv").read_text() == (task_dir / name / "curves.csv").read_text()
+
+
 def _copy_run(tree_runs, root, program, as_name=None, only=None):
   """``tree_runs/program`` copied to ``root/(as_name or program)`` (just the files ``only``)."""
   target = root / (as_name or program)
@@ -277,7 +292,7 @@ def _stale(run_dir):
      "runs/airl/config.json: not the airl program's run: algo 'bc', not 'airl'"),
     (lambda src, dst: _copy_run(src, dst, "cgail", only=("config.json", "eval.json")),
      dict(methods=("cgail",)), "k '0,0.1,1,10', not '0.1,1,10'"),
-    (lambda src, dst: _copy_run(src, dst, "bc", only=("config.json", "eval.json")),
+    (lambda src, dst: _stale(_copy_run(src, dst, "bc", only=("config.json", "eval.json"))),
      dict(methods=("bc",)), "runs/bc: no checkpoint: the run stopped before its first chunk"),
     (lambda src, dst: _copy_run(src, dst, "cgail", as_name="cgail_warm",
                                 only=("config.json", "eval.json")),
