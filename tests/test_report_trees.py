@@ -226,7 +226,27 @@ def test_each_jobs_device_seconds_are_summed_per_kind_of_device(tmp_path):
       f"- hopper (bc, dagger): device 1x NVIDIA H100 (gpu), d2, commit {'b' * 40}, "
       "42 device s", "",
       "Device time: 50 s on CPUs (1 job), 142 s on GPUs (2 jobs) (each job's device_s: its "
-      "runner.run calls, compilation, training and evaluations included)."]
+      "runner.run calls, compilation, training and evaluations included; processes side by "
+      "side in one job count once, at the longest one's wall_s)."]
+
+
+def test_processes_side_by_side_in_one_job_count_once_at_the_longest(tmp_path):
+  """reproduce_programs.sh's processes share the card and the clock: their trees, merged,
+  keep the job, and the device time counts it once, at its longest process's wall_s."""
+  root = make_tree(tmp_path / "results")
+  gpu = "1x NVIDIA H100 (gpu)"
+  programs = {p: {"run_wall_s": s} for p, s in (("cgail", 300.0), ("bc", 80.0),
+                                                 ("dagger", 150.0), ("airl", 200.0))}
+  (root / "hopper" / "run.json").write_text(json.dumps({
+      "task": "hopper", "programs": programs, "sources": [
+          {"device": gpu, "programs": ["cgail"], "device_s": 300.0, "wall_s": 310.0},
+          *({"device": gpu, "programs": [p], "device_s": programs[p]["run_wall_s"],
+             "wall_s": programs[p]["run_wall_s"] + 10, "job": "programs-x"}
+            for p in ("bc", "dagger", "airl"))]}))
+  runs = report.render_report(report.load_results(root)).split("# Runs\n\n", 1)[1]
+  assert "- hopper (airl): device 1x NVIDIA H100 (gpu), ?, commit ?, 200 device s, side by " \
+         "side in job programs-x" in runs
+  assert "510 s on GPUs (2 jobs)" in runs  # 300 alone + the job's longest, 210
 
 
 @pytest.mark.parametrize("chunks_done, cut", [(10, None), (7, (7, 10)), (None, (6, 10))])

@@ -69,7 +69,7 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
   sources = mine.get("sources") or [dict(provenance(mine), args=mine.get("args"),
                                          programs=list(mine["programs"]),
                                          complete=bool(mine.get("complete", True)),
-                                         wall_s=mine.get("wall_s"))]
+                                         wall_s=mine.get("wall_s"), job=mine.get("job"))]
   merged = {k: v for k, v in mine.items() if k != "args"}  # each source keeps its own
   merged["programs"] = {}
   for name, entry in mine["programs"].items():  # stamp the programs that stay
@@ -92,7 +92,8 @@ def merge_programs(into: Path, source: Path, programs: Sequence[str],
     s["programs"] = [p for p in s["programs"] if p not in programs]
   sources = [s for s in sources if s["programs"]]
   sources.append(dict(provenance(theirs), args=theirs.get("args"), programs=list(programs),
-                      complete=bool(theirs.get("complete", True)), wall_s=theirs.get("wall_s")))
+                      complete=bool(theirs.get("complete", True)), wall_s=theirs.get("wall_s"),
+                      job=theirs.get("job")))
   for s in sources:  # each job's device seconds, of the programs the tree keeps from it
     s["device_s"] = round(sum(merged["programs"][p]["run_wall_s"] for p in s["programs"]), 1)
   merged["sources"] = sources

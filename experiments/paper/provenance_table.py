@@ -90,20 +90,28 @@ def _kind(device: str | None) -> str:
 def runs_lines(results: dict[str, TaskResults]) -> list[str]:
   """One line per job of each task (device, date, commit, device seconds), then the device
   time summed over the jobs, per kind of device."""
-  lines, totals = [], {}
+  lines, totals, shared = [], {}, {}
   incomplete = " (incomplete: stopped before all its programs ran)"
   for t, tr in results.items():
     if not tr.run:
       continue
     merged = bool(tr.run.get("sources"))
     for s in jobs(tr):
-      totals.setdefault(_kind(s.get("device")), []).append(s["device_s"])
+      kind, job = _kind(s.get("device")), s.get("job")
+      if job:  # processes side by side on one card: the job counts once, its longest
+        seconds = s.get("wall_s") if s.get("wall_s") is not None else s["device_s"]
+        shared[(kind, job)] = max(shared.get((kind, job), 0.0), float(seconds))
+      else:
+        totals.setdefault(kind, []).append(s["device_s"])
       what = f"{t} ({', '.join(s.get('programs', []))})" if merged else t
       when = (f"{s.get('date', '?')}" if merged else f"wall {tr.run.get('wall_s', '?')} s")
       stopped = s.get("complete") is False or (not merged and not s.get("complete", True))
       lines.append(f"- {what}: device {s.get('device', '?')}, {when}, commit "
                    f"{s.get('commit', '?')}, {s['device_s']:,.0f} device s"
+                   + (f", side by side in job {job}" if job else "")
                    + (incomplete if stopped else ""))
+  for (kind, _), seconds in shared.items():
+    totals.setdefault(kind, []).append(seconds)
     if (merged and not tr.run.get("complete", True)
         and not any(s.get("complete") is False for s in tr.run["sources"])):
       # merged before sources kept their own flag: which run stopped is not recorded
@@ -113,5 +121,6 @@ def runs_lines(results: dict[str, TaskResults]) -> list[str]:
         f"{sum(v):,.0f} s on {kind} ({len(v)} job{'s' * (len(v) != 1)})"
         for kind, v in sorted(totals.items()))
         + " (each job's device_s: its runner.run calls, compilation, training and "
-        "evaluations included)."]
+        "evaluations included; processes side by side in one job count once, at the "
+        "longest one's wall_s)."]
   return lines

@@ -50,6 +50,8 @@ for spec in "${specs[@]}"; do
 done
 mkdir -p "$out/logs"
 export XLA_PYTHON_CLIENT_PREALLOCATE=false  # several processes share the card's memory
+# one job for the report's device time: side by side, the processes' seconds overlap
+export CGAIL_JOB=${CGAIL_JOB:-programs-$(date -u +%Y-%m-%dT%H:%M:%SZ)-$$}
 pids=()
 start=$(date +%s)
 for i in "${!specs[@]}"; do

@@ -8,6 +8,7 @@ import csv
 import dataclasses
 import datetime
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -216,6 +217,9 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
   device_s = round(sum(timing.values()), 1)
   run = {
       "task": args.env, **here, "command": command or as_command(args), "args": _record(args),
+      # processes side by side on one card share a job (reproduce_programs.sh sets it), so
+      # the report counts their device time once
+      "job": os.environ.get("CGAIL_JOB") or None,
       "complete": complete, "collected": args.collect,
       "wall_s": device_s if args.collect else round(time.time() - started, 1),
       "device_s": device_s, "device_s_note": COLLECTED_NOTE if args.collect else DEVICE_S_NOTE,
