@@ -24,6 +24,9 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
   assert ks(reproduce.METHODS) == ["0,0.1,1,10", "0,0.1,1,10", "0", "0", "0"]
   assert ks(("gail",)) == ["0"] and ks(("cgail",)) == ["0.1,1,10"]
   assert ks(("gail_warm",)) == ["0"] and ks(("cgail_warm", "bc")) == ["0.1,1,10", "0"]
+  # a program's run directory named apart from --runs-dir (e.g. a committed run)
+  named = reproduce.plan(tiny(tmp_path, methods=("gail", "bc"), run_dirs=("cgail=x/y",)))
+  assert [str(p.config.out) for p in named] == ["x/y", str(tmp_path / "runs" / "bc")]
   # the warm-started rows at one k picked beforehand: one program of GAIL and that k
   warm = reproduce.plan(tiny(tmp_path, methods=("gail_warm", "cgail_warm"), warm_ks=(10.0,)))
   assert [p.config.k for p in warm] == ["0,10"]
@@ -115,6 +118,9 @@ def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):
     (lambda t: None, dict(warm_bc_steps=0), "--warm-bc-steps must be >= 1"),
     (lambda t: None, dict(warm_ks=(5.0,)), "--warm-ks 5: expected distinct values among"),
     (lambda t: None, dict(warm_ks=()), "--warm-ks (none): expected"),
+    (lambda t: None, dict(run_dirs=("cgail",)), "--run-dirs cgail: expected PROGRAM=DIR"),
+    (lambda t: None, dict(run_dirs=("ppo=x",)), "--run-dirs ppo=x: expected PROGRAM=DIR"),
+    (lambda t: None, dict(run_dirs=("bc=a", "bc=b")), "--run-dirs bc=a: expected"),
     (lambda t: None, dict(policy_min_std=1.5), "--policy-min-std must be in (0, 1)"),
     (lambda t: None, dict(policy_init_std=5e-4), "--policy-init-std must be a number above"),
 ])

@@ -102,6 +102,9 @@ class Args:
   warm_bc_steps: int | None = None
   """BC steps warm-starting gail_warm's and cgail_warm's policy (None: the warm recipes',
   recipes.WARM_BC_STEPS)."""
+  run_dirs: tuple[str, ...] = ()
+  """PROGRAM=DIR: the run directory of PROGRAM (default <runs-dir>/PROGRAM), e.g. with
+  --collect a committed run, cgail=results/scratch/hopper."""
   results: Path = Path("results")
   """Results tree; this writes <results>/<env>/."""
   runs_dir: Path | None = None
@@ -156,8 +159,11 @@ def plan(args: Args) -> list[Program]:
                 matmul_precision=recipe.matmul_precision if recipe else None)
   root, chosen, programs = runs_dir(args), set(args.methods), []
 
+  given = dict(spec.split("=", 1) for spec in args.run_dirs if "=" in spec)
+
   def add(name, algo, k, total, methods, eval_points=None, **fields):
-    cfg = RunConfig(algo=algo, k=k, total_steps=total, out=root / name,
+    out = Path(given[name]) if name in given else root / name
+    cfg = RunConfig(algo=algo, k=k, total_steps=total, out=out,
                     eval_points=eval_points, **{**common, **fields})
     programs.append(Program(name, cfg, tuple(methods)))
 
@@ -218,6 +224,12 @@ def check(args: Args, programs: list[Program]) -> None:
       or any(k not in CGAIL_KS for k in args.warm_ks)):
     raise ValueError(f"--warm-ks {' '.join(f'{k:g}' for k in args.warm_ks) or '(none)'}: "
                      f"expected distinct values among {', '.join(f'{k:g}' for k in CGAIL_KS)}")
+  names = [spec.split("=", 1)[0] for spec in args.run_dirs]
+  for spec in args.run_dirs:
+    name, _, folder = spec.partition("=")
+    if not folder or name not in {p.name for p in programs} or names.count(name) > 1:
+      raise ValueError(f"--run-dirs {spec}: expected PROGRAM=DIR, once per program, PROGRAM "
+                       f"among this plan's {', '.join(p.name for p in programs)}")
   if args.warm_bc_steps is not None and args.warm_bc_steps < 1:
     raise ValueError("--warm-bc-steps must be >= 1: the warm-started rows start from BC's "
                      "policy")
@@ -231,6 +243,9 @@ def check(args: Args, programs: list[Program]) -> None:
   for p in programs:
     p.config.validate()
     out = p.config.out
+    if task_dir.resolve() in out.resolve().parents:
+      raise ValueError(f"{out}: the {p.name} program's run directory is inside {task_dir}, "
+                       "where every folder is read as a method; pick another")
     if out.exists() and any(out.iterdir()) and not args.force and not args.collect:
       raise FileExistsError(f"{out}: run directory exists (pass --force to replace it, or "
                             "another --runs-dir)")
