@@ -262,3 +262,23 @@ def test_a_run_evaluated_at_a_few_chunks_is_cut_only_if_it_stopped_early(tmp_pat
   run_path.write_text(json.dumps(dict(json.loads(run_path.read_text()),
                                       programs={"bc": {"config": {"chunks": 10}}})))
   assert report.load_results(root)["hopper"].methods["bc"].cut == cut
+
+
+def test_report_marks_only_the_merged_run_that_stopped(tmp_path):
+  root = make_tree(tmp_path / "results", tasks=("hopper",))
+  source = {"device": "h100", "date": "2026-12-14", "commit": "c1", "command": "x"}
+  run = {"task": "hopper", "complete": False,
+         "programs": {"cgail": {"run_wall_s": 10.0}, "bc": {"run_wall_s": 5.0}},
+         "sources": [dict(source, programs=["cgail"], complete=False),
+                     dict(source, commit="c2", programs=["bc"], complete=True)]}
+  (root / "hopper" / "run.json").write_text(json.dumps(run))
+  lines = report.render_report(report.load_results(root)).split("# Runs\n\n")[1].splitlines()
+  assert lines[0] == ("- hopper (cgail): device h100, 2026-12-14, commit c1, 10 device s "
+                      "(incomplete: stopped before all its programs ran)")
+  assert lines[1] == "- hopper (bc): device h100, 2026-12-14, commit c2, 5 device s"
+  for s in run["sources"]:  # a tree merged before sources kept the flag: said per task
+    del s["complete"]
+  (root / "hopper" / "run.json").write_text(json.dumps(run))
+  lines = report.render_report(report.load_results(root)).split("# Runs\n\n")[1].splitlines()
+  assert "(incomplete" not in "\n".join(lines) and lines[2] == (
+      "- hopper: one of these runs stopped before all its programs ran")

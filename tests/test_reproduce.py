@@ -341,25 +341,3 @@ def test_bc_dagger_table_from_results_reads_the_table1_runs(tree, capsys, tmp_pa
     assert f"{scores.mean():.2f} ± {scores.std():.2f}" in line
   with pytest.raises(FileNotFoundError, match="hopper/run.json: not found"):
     script.main(script.Args(tasks=(TASK, "hopper"), from_results=args.results, save=False))
-
-
-def test_report_marks_only_the_merged_run_that_stopped(tree, tmp_path):
-  args, _ = tree
-  results = tmp_path / "results"
-  shutil.copytree(args.results / TASK, results / TASK)
-  run = read_json(results / TASK / "run.json")
-  source = {"device": "h100", "date": "2026-12-14", "commit": "c1", "command": "x"}
-  run["sources"] = [dict(source, programs=["cgail"], complete=False),
-                    dict(source, commit="c2", programs=["bc"], complete=True)]
-  run["complete"] = False
-  (results / TASK / "run.json").write_text(json.dumps(run))
-  lines = report.render_report(report.load_results(results)).split("# Runs\n\n")[1].splitlines()
-  assert lines[0].startswith(f"- {TASK} (cgail): device h100, 2026-12-14, commit c1, ")
-  assert lines[0].endswith(" device s (incomplete: stopped before all its programs ran)")
-  assert lines[1].startswith(f"- {TASK} (bc): device h100, 2026-12-14, commit c2, ")
-  for s in run["sources"]:  # a tree merged before sources kept the flag: said per task
-    del s["complete"]
-  (results / TASK / "run.json").write_text(json.dumps(run))
-  lines = report.render_report(report.load_results(results)).split("# Runs\n\n")[1].splitlines()
-  assert "(incomplete" not in "\n".join(lines) and lines[2] == (
-      f"- {TASK}: one of these runs stopped before all its programs ran")

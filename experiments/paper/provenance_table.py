@@ -110,12 +110,12 @@ def runs_lines(results: dict[str, TaskResults]) -> list[str]:
                    f"{s.get('commit', '?')}, {s['device_s']:,.0f} device s"
                    + (f", side by side in job {job}" if job else "")
                    + (incomplete if stopped else ""))
-  for (kind, _), seconds in shared.items():
-    totals.setdefault(kind, []).append(seconds)
     if (merged and not tr.run.get("complete", True)
         and not any(s.get("complete") is False for s in tr.run["sources"])):
       # merged before sources kept their own flag: which run stopped is not recorded
       lines.append(f"- {t}: one of these runs stopped before all its programs ran")
+  for (kind, _), seconds in shared.items():
+    totals.setdefault(kind, []).append(seconds)
   if totals:
     lines += ["", "Device time: " + ", ".join(
         f"{sum(v):,.0f} s on {kind} ({len(v)} job{'s' * (len(v) != 1)})"
