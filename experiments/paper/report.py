@@ -304,8 +304,10 @@ def render_report(results: dict[str, TaskResults], threshold: float = THRESHOLD)
   ]
   parts += ["", "# Provenance: the code, data and recipe each task's rows ran", "",
             provenance_markdown(results), "",
-            "Code and Data: git's tree id of cgail_jax/ and data/ as the run found them on "
-            "disk; Recipe: sha256 of the task's resolved recipes, demos, evaluation and seeds. "
+            "Code: git's tree id of cgail_jax/ as the run found it on disk; Data: sha1 of the "
+            "git blob ids of the task's own files in the data/ the run found (its demos, their "
+            "sidecar, its expert; another task's files do not count); Recipe: sha256 of the "
+            "task's resolved recipes, demos, evaluation and seeds. "
             "A task's rows are kept together only where all three agree"
             + (" (the rows warm-started from BC ran their own recipe: theirs must agree among "
                "them)" if _has_warm(results) else "")

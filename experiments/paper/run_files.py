@@ -264,12 +264,13 @@ def load_task_dir(path: Path, label: str, seeds: set[int] | None,
     task = results_tree.load_task(path)
   except (ValueError, FileNotFoundError) as e:
     raise SummaryError(str(e).splitlines()[0]) from None
-  groups, programs = [], set()
+  groups, programs, done = [], set(), []
   for name, m in task.methods.items():
     keep = np.array([seeds is None or int(s) in seeds for s in m.seeds])
     if not keep.any() or (program is not None and m.program != program):
       continue
     programs.add(m.program)
+    done.append(m.chunks_done)
     steps = np.zeros(0, np.int64)
     curves = np.zeros((int(keep.sum()), 0))
     if m.curves is not None:
@@ -285,12 +286,15 @@ def load_task_dir(path: Path, label: str, seeds: set[int] | None,
   if not groups:
     raise SummaryError(f"{path}: no runs" + (f" of program {program}" if program else "")
                        + (f" with seeds {sorted(seeds)}" if seeds is not None else ""))
-  return Source(path, label, groups, _tree_facts(task.run, programs, groups))
+  return Source(path, label, groups, _tree_facts(task.run, programs, groups, done))
 
 
-def _tree_facts(run: dict | None, programs: set, groups: list[Group]) -> dict:
+def _tree_facts(run: dict | None, programs: set, groups: list[Group],
+                done: list | None = None) -> dict:
   """The program's facts from run.json, where the groups come from one program (pick one
-  with a source's ``program=``): chunks asked and evaluated, steps per run, its training
+  with a source's ``program=``): chunks asked and done (the rows' eval.json
+  ``chunks_done``; where not recorded, the evaluations: BC and DAgger evaluate after a few
+  chunks only, ``--eval-points``), steps per run, its training
   wall time (``train_wall_s``: compilation, chunks, evaluations) and its run's
   (``run_wall_s``: the runner call around it)."""
   record = ((run or {}).get("programs") or {}).get(next(iter(programs))) if len(
@@ -298,7 +302,8 @@ def _tree_facts(run: dict | None, programs: set, groups: list[Group]) -> dict:
   if not record:
     return {}
   return {"chunks": (record.get("config") or {}).get("chunks"),
-          "chunks_done": max(len(g.steps) for g in groups),
+          "chunks_done": (max(done) if done and None not in done
+                          else max(len(g.steps) for g in groups)),
           "device": record.get("device") or (run or {}).get("device"),
           "commit": record.get("commit") or (run or {}).get("commit"),
           "steps_per_run": record.get("steps_per_run"),
