@@ -179,8 +179,8 @@ def plan(args: Args) -> list[Program]:
       add(name, "cgail", ks, args.total_steps, shared, **fields)
 
   adversarial("cgail", "cgail", "gail", CGAIL_KS)
-  adversarial("cgail_warm", "cgail_warm", "gail_warm", args.warm_ks, label=", warm-started from BC",
-              **warm_start(args))
+  adversarial("cgail_warm", "cgail_warm", "gail_warm", args.warm_ks,
+              label=", warm-started from BC", **warm_start(args))
   if "airl" in chosen:
     add("airl", "airl", "0", args.total_steps, [Method("airl", "airl", 0.0, "AIRL")])
   if "bc" in chosen:

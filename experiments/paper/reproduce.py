@@ -55,10 +55,9 @@ from paper.programs import (BASELINE_EVAL_POINTS, CGAIL_KS, DEADLINE_MARGIN_S, M
                             PROGRAM_WEIGHTS, RUN_ORDER, Args, Method, Program, as_command,
                             check, plan, program_seconds, runs_dir, warm_start)
 from paper.task_tree import (COLLECT_KEYS, COLLECTED_NOTE, DEVICE_S_NOTE, HASH_KEYS,
-                             RUN_HASH_KEYS,
-                             REFERENCE_KEYS, collected_run, method_curves, method_eval,
-                             metrics_name, reference, row_hashes, summary, write_method,
-                             write_tree)
+                             REFERENCE_KEYS, RUN_HASH_KEYS, collected_run, method_curves,
+                             method_eval, metrics_name, reference, row_hashes, summary,
+                             write_method, write_tree)
 
 
 def reproduce(args: Args, command: str | None = None) -> Path:
@@ -100,8 +99,9 @@ def reproduce(args: Args, command: str | None = None) -> Path:
 
 __all__ = [
     "Args", "BASELINE_EVAL_POINTS", "CGAIL_KS", "COLLECTED_NOTE", "COLLECT_KEYS",
-    "DEADLINE_MARGIN_S", "DEVICE_S_NOTE", "HASH_KEYS", "RUN_HASH_KEYS", "METHODS", "Method", "PROGRAM_WEIGHTS",
-    "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS", "RUN_ORDER", "as_command", "check",
+    "DEADLINE_MARGIN_S", "DEVICE_S_NOTE", "HASH_KEYS", "METHODS", "Method", "PROGRAM_WEIGHTS",
+    "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS", "RUN_HASH_KEYS", "RUN_ORDER", "as_command",
+    "check",
     "collected_run", "merge_programs", "method_curves", "method_eval", "metrics_name", "plan",
     "program_seconds", "reference", "reproduce", "row_hashes", "runs_dir", "summary",
     "warm_start", "write_method", "write_tree",
