@@ -136,6 +136,17 @@ def test_user_errors_stop_before_running(capsys, tmp_path, setup, overrides, mes
   assert sorted(tmp_path.rglob("*")) == before  # nothing ran, nothing was written
 
 
+def test_a_run_dir_inside_the_task_tree_is_refused_before_running(capsys, tmp_path):
+  inside = f"bc={tmp_path / 'results' / TASK / 'bc_run'}"
+  code = cli.guarded(lambda: reproduce.reproduce(tiny(tmp_path, methods=("bc",),
+                                                      run_dirs=(inside,))))
+  err = capsys.readouterr().err.strip().splitlines()
+  assert code == cli.EXIT_USAGE and err == [
+      f"error: --run-dirs {inside}: the bc program's run directory is inside "
+      f"{tmp_path / 'results' / TASK}, where every folder is read as a method; pick another"]
+  assert not (tmp_path / "results").exists()
+
+
 def test_script_refuses_to_overwrite(tmp_path, capsys):
   import tyro
   (tmp_path / TASK).mkdir()

@@ -6,6 +6,7 @@ import json
 
 import pytest
 
+from cgail_jax import envs
 from paper import results_tree
 
 from conftest import ROOT
@@ -15,7 +16,6 @@ TASKS = sorted(p.parent.name for p in TABLE1.glob("*/reference.json"))
 
 
 def test_the_folder_holds_paper_tasks():
-  from cgail_jax import envs
   assert TASKS and set(TASKS) <= set(envs.PAPER_TASKS)
 
 

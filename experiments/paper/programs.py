@@ -230,6 +230,10 @@ def check(args: Args, programs: list[Program]) -> None:
     if not folder or name not in {p.name for p in programs} or names.count(name) > 1:
       raise ValueError(f"--run-dirs {spec}: expected PROGRAM=DIR, once per program, PROGRAM "
                        f"among this plan's {', '.join(p.name for p in programs)}")
+    inside = Path(folder).resolve()
+    if inside == task_dir.resolve() or task_dir.resolve() in inside.parents:  # as --runs-dir's
+      raise ValueError(f"--run-dirs {spec}: the {name} program's run directory is inside "
+                       f"{task_dir}, where every folder is read as a method; pick another")
   if args.warm_bc_steps is not None and args.warm_bc_steps < 1:
     raise ValueError("--warm-bc-steps must be >= 1: the warm-started rows start from BC's "
                      "policy")
@@ -243,9 +247,6 @@ def check(args: Args, programs: list[Program]) -> None:
   for p in programs:
     p.config.validate()
     out = p.config.out
-    if task_dir.resolve() in out.resolve().parents:
-      raise ValueError(f"{out}: the {p.name} program's run directory is inside {task_dir}, "
-                       "where every folder is read as a method; pick another")
     if out.exists() and any(out.iterdir()) and not args.force and not args.collect:
       raise FileExistsError(f"{out}: run directory exists (pass --force to replace it, or "
                             "another --runs-dir)")

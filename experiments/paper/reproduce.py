@@ -101,8 +101,7 @@ __all__ = [
     "Args", "BASELINE_EVAL_POINTS", "CGAIL_KS", "COLLECTED_NOTE", "COLLECT_KEYS",
     "DEADLINE_MARGIN_S", "DEVICE_S_NOTE", "HASH_KEYS", "METHODS", "Method", "PROGRAM_WEIGHTS",
     "PROVENANCE_KEYS", "Program", "REFERENCE_KEYS", "RUN_HASH_KEYS", "RUN_ORDER", "as_command",
-    "check",
-    "collected_run", "merge_programs", "method_curves", "method_eval", "metrics_name", "plan",
+    "check", "collected_run", "merge_programs", "method_curves", "method_eval", "metrics_name", "plan",
     "program_seconds", "reference", "reproduce", "row_hashes", "runs_dir", "summary",
     "warm_start", "write_method", "write_tree",
 ]

@@ -31,8 +31,14 @@ def _digest(entries: list[tuple[str, str]]) -> str:
 
 
 def _blob(path: Path) -> str:
-  body = path.read_bytes()
-  return hashlib.sha1(b"blob %d\0" % len(body) + body).hexdigest()
+  """git's blob id of the file at ``path`` (as ``provenance.tree_hash`` computes it)."""
+  return provenance._git_object(b"blob", path.read_bytes()).hex()
+
+
+def _tracked(path: Path) -> bool:
+  """Whether git would hold ``path``: what ``provenance.tree_hash`` leaves out, this does."""
+  return not (set(path.parts) & provenance._IGNORED_DIRS
+              or path.name.endswith(provenance._IGNORED_SUFFIXES))
 
 
 def hash_from_disk(task: str, data: Path) -> str | None:
@@ -44,7 +50,7 @@ def hash_from_disk(task: str, data: Path) -> str | None:
       entries.append((rel, _blob(path)))
     elif path.is_dir():
       entries += [(p.relative_to(data).as_posix(), _blob(p)) for p in sorted(path.rglob("*"))
-                  if p.is_file() and "__pycache__" not in p.parts]
+                  if p.is_file() and _tracked(p.relative_to(data))]
   return _digest(entries) if entries else None
 
 
@@ -63,12 +69,10 @@ def hash_from_git(task: str, tree: str, repo: Path = ROOT) -> str | None:
   return _digest(entries) if entries else None
 
 
-def task_data_hash(task: str, data_hash: str | None, data: Path = ROOT / "data",
+def task_data_hash(task: str, data_hash: str, data: Path = ROOT / "data",
                    repo: Path = ROOT) -> tuple[str | None, str | None]:
   """(``task``'s data hash for a run that recorded ``data_hash``, why it is None): from the
   files under ``data`` where they are that tree, else from git's copy of it."""
-  if data_hash is None:
-    return None, "the run recorded no data_hash"
   if data.is_dir() and provenance.tree_hash(data) == data_hash:
     got = hash_from_disk(task, data)
     return got, None if got else f"{data} has none of {task}'s files"
