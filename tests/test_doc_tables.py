@@ -155,6 +155,34 @@ def test_curve_layout_both_ways_and_scores_other_than_the_final(tmp_path):
       ["r", "-0.25 (-2.00 to 1.50)", "0.50 (0.25 to 0.75)"]]
 
 
+def test_phase_groups_evaluations_by_the_envs_shared_episode_clock(tmp_path):
+  for name in ("r", "s"):
+    run = make_run(tmp_path / name)
+    config = json.loads((run / "config.json").read_text())
+    config["recipe"]["ppo"]["num_envs"] = 2
+    (run / "config.json").write_text(json.dumps(config))
+  # 100, 200, 300 env steps per run over 2 envs: 50, 100, 150 steps per env; a 40-step
+  # clock puts them 10, 20, 30 steps in: quarters 1, 2, 3 (0 is empty). Below 0.6: 0.2,
+  # 0.4, 0.5 of the first evaluation's 0.2 0.4 0.5 0.7 (mean 0.45); the second's mean
+  # (0.8 + 1.0 + 0.9 + 0.95) / 4 = 0.9125, the third's (0.9 + 0.7 + 1.0 + 0.96) / 4 = 0.89.
+  table = render("phase episode=40 stall=0.6 digits=2\nr", tmp_path)
+  assert table.splitlines()[0] == ("| run | 0-10 steps in | 10-20 steps in | 20-30 steps in "
+                                   "| 30-40 steps in |")
+  assert rows(table) == [["r", "—", "3 of 4 stalled, mean 0.45",
+                          "0 of 4 stalled, mean 0.91", "0 of 4 stalled, mean 0.89"]]
+  # a 100-step clock: 50 is before the first restart; 100 is 0 in, 150 is 50 in
+  table = render("phase episode=100 stall=0.6 digits=2\nr s", tmp_path)
+  assert rows(table) == [
+      ["r", "0 of 4 stalled, mean 0.91", "—", "0 of 4 stalled, mean 0.89", "—"],
+      ["s", "0 of 4 stalled, mean 0.91", "—", "0 of 4 stalled, mean 0.89", "—"],
+      ["all", "0 of 8 stalled, mean 0.91", "—", "0 of 8 stalled, mean 0.89", "—"]]
+  make_run(tmp_path / "no_envs")  # its config.json records no num_envs
+  with pytest.raises(SummaryError, match="no num_envs"):
+    render("phase\nno_envs", tmp_path)
+  with pytest.raises(SummaryError, match="episode="):
+    render("phase episode=ten\nr", tmp_path)
+
+
 def test_a_results_tree_task_and_its_program(tmp_path):
   task = tmp_path / "hopper"
   task.mkdir()

@@ -32,6 +32,12 @@ LAYOUT and its options:
 * ``transpose``: a row per group, a column per source, each cell ``cell=``.
 * ``groups``: a row per (source, group) with ``cols=`` (group stats, or source stats shown on
   a source's first row).
+* ``phase``: a row per source (and one pooling them), a column per quarter of the envs'
+  shared episode clock (``episode=`` steps, default 1000): on a task that never terminates
+  every env of a run starts at step 0 and restarts at the time limit in the same iteration,
+  so an evaluation made after E env steps per run sits E / num_envs (config.json's) steps
+  into that clock. Evaluations after the first restart only; each cell counts those that
+  stalled (score below ``stall=``, default 0.05) and gives their mean. Run directories only.
 * ``claims``: C-GAIL against GAIL on the same seeds, a row per k, from one run.py run
   directory (``run_claims``; takes no options).
 * ``curve``: a row per (source, group), a column per evaluation (``evals=1,2,5``: 1-based,
@@ -60,7 +66,7 @@ import shlex
 from pathlib import Path
 from typing import NamedTuple
 
-from paper import run_claims, run_files
+from paper import phase_table, run_claims, run_files
 from paper.run_files import Group, Source, SummaryError
 from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, source_stat,
                                steps_text)
@@ -70,9 +76,10 @@ from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, so
 _JOB_LINE = re.compile(r"^(?P<what>.+?): exit (?P<rc>\d+) at (?P<at>\d+) s"
                        r"(?: \(started at \d+ s: (?P<took>\d+) s\))?$")
 
-LAYOUTS = ("grid", "transpose", "groups", "curve", "claims")
+LAYOUTS = ("grid", "transpose", "groups", "curve", "phase", "claims")
 BLOCK = re.compile(r"<!-- summary\b(?P<spec>.*?)-->\n(?P<body>.*?)<!-- /summary -->", re.S)
-TABLE_OPTIONS = {"cols", "cell", "groups", "digits", "score", "first", "evals", "rows", "in"}
+TABLE_OPTIONS = {"cols", "cell", "groups", "digits", "score", "first", "evals", "rows", "in",
+                 "episode", "stall"}
 SOURCE_OPTIONS = {"label", "seeds", "job", "program"}
 
 
@@ -280,7 +287,8 @@ def render(spec: Spec, folder: Path) -> str:
   if spec.layout == "claims":
     return _claims(spec, folder)
   sources = load_sources(spec, folder)
-  layout = {"grid": _grid, "transpose": _transpose, "groups": _groups, "curve": _curve}
+  layout = {"grid": _grid, "transpose": _transpose, "groups": _groups, "curve": _curve,
+            "phase": lambda *a: _md(*phase_table.phase(*a))}
   return layout[spec.layout](sources, spec.options, digits)
 
 

@@ -200,6 +200,7 @@ def _run_facts(path: Path, data: dict, header, rows) -> dict:
       "init_from_bc": recipe.get("init_from_bc", args.get("init_from_bc")),
       "policy_min_std": (recipe.get("ppo") or {}).get("policy_min_std"),
       "matmul_precision": recipe.get("matmul_precision"),
+      "num_envs": (recipe.get("ppo") or {}).get("num_envs"),
   }
 
 
