@@ -41,11 +41,16 @@
 #   sets t's k list, e.g. K=0,10). Playground tasks need its wheels on the card: carry
 #   .whl-playground (playground 0.2.0, lxml, mediapy; MJX's JAX implementation needs no
 #   warp-lang) and install it with .whl.
+# PLAN z: staggered first episodes (PPOConfig.staggered_starts) on and off, two programs side
+#   by side, on each task of TASKS (default: playground:CheetahRun, whose stalls cluster
+#   before the envs' shared time limit: results/playground_cheetahrun/README.md): the task's
+#   from-scratch recipe, k = 0, 10 x 5 seeds, 6.14M env steps (HalfCheetah's) in 20 chunks,
+#   64 evaluation episodes.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfhop]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfhopz]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p|z]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -56,6 +61,7 @@ case $plan in  # the share of the card's memory a process takes: plans s and f r
   s|f) share=0.12 ;;
   g) share=0.14 ;;
   h) share=0.2 ;;
+  z) share=0.45 ;;
   *) share=0.9 ;;
 esac
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
@@ -63,12 +69,13 @@ start=$SECONDS
 touch "$out/.start"  # the search tables this job writes are the ones newer than this
 log() { echo "$1: exit $2 at $((SECONDS - start)) s" >> "$out/job.txt"; }
 search() {  # task tag ppo static grid [recipe_search's other flags]; 256 envs a run
-  local task=$1 tag=$2 ppo=$3 static=$4 grid=$5
+  local task=$1 tag=$2 ppo=$3 static=$4 grid=$5 name
   shift 5
+  name=$(file_name "$task") || return
   timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$task" --tag "$tag" \
     --ppo "$ppo" --static "$static" --grid "$grid" --k 0,10 --seeds 2 \
     --total-steps 10000000 --chunks 20 --eval-episodes 32 --max-seconds "$seconds" "$@" \
-    > "$out/search_${task}_$tag.log" 2>&1
+    > "$out/search_${name}_$tag.log" 2>&1
   log "search $task $tag" $?
 }
 file_name() {  # the name a task's files go by (envs.file_name), the task passed as argv
@@ -149,6 +156,14 @@ elif [ "$plan" = h ]; then
   s walker2d floor_e256 recipe "$scratch,$floor" "$lr" 10000000 20 &
   s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 20 &
   s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 20 &
+elif [ "$plan" = z ]; then
+  for task in ${TASKS:-playground:CheetahRun}; do
+    for on in true false; do
+      search "$task" "staggered_$on" recipe "staggered_starts=$on" "" --seeds 5 \
+        --total-steps 6144000 --eval-episodes 64 &
+    done
+    wait
+  done
 elif [ "$plan" = o ]; then
   grid="grad_penalty=0,10;entropy_cost=1e-3,1e-2;disc_learning_rate=3e-4,1e-4"
   gp="gradient_penalty=true"

@@ -5,7 +5,7 @@ Static ingredients (sizes, switches) are ``--static`` and fix the program; trace
 (learning rates, clip norms, penalty weights, k) are ``--grid``, and every combination,
 times ``--k`` and ``--seeds``, is one run of the vmapped sweep. Several static variants are
 several processes, side by side on one card (``--mem-fraction``). Writes
-``benchmarks/results/recipe_search_<task>_<tag>-<date>-<device>.{md,json}``: per
+``benchmarks/results/recipe_search_<task's file name>_<tag>-<date>-<device>.{md,json}``: per
 configuration the final and best normalised score (mean over seeds), env steps and seconds
 to 0.9, and the oscillation (std over chunks) in the last 20% of the run.
 
@@ -229,7 +229,9 @@ def main(args: Args) -> Path:
              + table)
     command = "python benchmarks/recipe_search.py " + shlex.join(sys.argv[1:])
     return common.save_results(
-        f"recipe_search_{args.env}_{args.tag}", f"Recipe search: {args.env} ({args.tag})",
+        # a task's file name: playground:CheetahRun's colon would not come back from a device
+        f"recipe_search_{envs.file_name(args.env)}_{args.tag}",
+        f"Recipe search: {args.env} ({args.tag})",
         table,
         {"static": {k: list(v) if isinstance(v, tuple) else v for k, v in static.items()},
          "recipe": build.recipe_record(cfg, recipe), "configs": data, "steps": steps,

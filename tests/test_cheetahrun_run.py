@@ -26,6 +26,12 @@ def test_the_run_is_the_issue_command():
 
 def test_its_recipe_is_halfcheetahs_from_scratch_recipe():
   recorded = json.loads((RUN / "config.json").read_text())["recipe"]
+  for name, value in build.ADDED_SETTINGS.items():  # settings added since it ran, as it ran
+    *path, leaf = name.split(".")
+    tree = recorded
+    for part in path:
+      tree = tree[part]
+    tree.setdefault(leaf, value)
   kin = json.loads(json.dumps(build.recipe_record(RunConfig(env="halfcheetah")), default=str))
   # fixed_horizon and normalize_reward are what the task makes of the recipe (CheetahRun
   # never terminates), not the recipe's settings

@@ -1,8 +1,9 @@
 """The imitation recipes' ingredients each do what they say, against independent references:
 the discriminator's running input statistics against numpy, the replay's contents against a
 Python ring, the gradient penalty against a hand computation on a linear discriminator,
-fresh restart states at automatic resets, the "logit" reward, the policy delay; and GAIL with every
-ingredient on still learns the point-mass probe. CPU, pointmass only."""
+fresh restart states at automatic resets, staggered first episodes, the "logit" reward, the
+policy delay; and GAIL with every ingredient on still learns the point-mass probe. CPU,
+pointmass only."""
 
 import dataclasses
 
@@ -159,6 +160,25 @@ def test_automatic_resets_start_from_fresh_states_only_when_asked(fresh):
                                                                          restarts[2])
   else:  # brax's convention: each env back at its own first state
     np.testing.assert_array_equal(restarts[0], restarts[1])
+
+
+@pytest.mark.parametrize("staggered", [False, True])
+def test_staggered_starts_spread_the_time_limit_restarts_over_the_iterations(staggered):
+  raw = PointMass()
+  config = dataclasses.replace(PPO_CONFIG, num_envs=64, unroll_length=10, num_unrolls=1,
+                               num_minibatches=1, staggered_starts=staggered)
+  ppo = PPO.create(config, envs.wrap_for_training(raw, episode_length=10), raw.action_size)
+  state = ppo.init(jax.random.PRNGKey(0), 2)
+  steps = np.asarray(state.env_state.info["steps"])
+  assert steps.min() >= 0 and steps.max() < 10
+  _, traj, _ = jax.jit(ppo.collect)(state, jax.random.PRNGKey(1))
+  truncated = np.asarray(traj.truncation[0])  # [T, B]: a 10-step rollout, a 10-step limit
+  assert truncated.sum(0).max() <= 1  # no env meets the limit twice in one limit's steps
+  when = {int(t) for t in np.argwhere(truncated)[:, 0]}
+  if staggered:  # the first episodes end after the rest of their limit: spread out
+    assert len(set(steps.tolist())) > 5 and len(when) > 5
+  else:  # every env at step 0: all that did not terminate meet the limit on the last step
+    assert not steps.any() and when == {9}
 
 
 def test_policy_delay_trains_the_value_network_alone_for_its_iterations():

@@ -273,6 +273,7 @@ def _made_warm(record: dict) -> bool:
 # Recipe settings added after runs were recorded, with the value that reproduces what
 # those runs did: a record without one reads as having it.
 ADDED_SETTINGS = {"hparams.ppo.policy_delay": 0.0, "init_from_bc": 0,
+                  "ppo.staggered_starts": False,
                   "matmul_precision": None, "adversarial.disc_input": "state_action"}
 
 

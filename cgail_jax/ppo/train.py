@@ -66,6 +66,8 @@ class PPO:
     k_net, k_env = jax.random.split(key)
     params = self.actor_critic.init(k_net, observation_size)
     env_state = self.env.reset(jax.random.split(k_env, self.config.num_envs))
+    if self.config.staggered_starts:
+      env_state = self.staggered(env_state, jax.random.fold_in(k_env, 1))
     return TrainState(
         params=params, opt_state=self.optimizer.init(params),
         obs_stats=RunningStats.create(observation_size), env_state=env_state,
@@ -91,6 +93,16 @@ class PPO:
     state = state.replace(env_state=env_state,
                           env_steps=state.env_steps + cfg.steps_per_iteration)
     return state, traj, stats
+
+  def staggered(self, env_state, key):
+    """``env_state`` with each env's episode counter (brax's EpisodeWrapper ``steps``) drawn
+    uniformly in [0, episode_length): its first episode ends after the rest of the limit."""
+    length = getattr(self.env, "episode_length", None)
+    if length is None or "steps" not in env_state.info:
+      raise ValueError("staggered_starts needs an env with a time limit (wrap_for_training)")
+    steps = jax.random.randint(key, env_state.info["steps"].shape, 0, length)
+    return env_state.replace(info=dict(env_state.info, steps=steps.astype(
+        env_state.info["steps"].dtype)))
 
   def fresh_restarts(self, env_state, key):
     """``env_state`` whose automatic resets (brax's AutoResetWrapper keeps the restart state

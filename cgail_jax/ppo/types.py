@@ -72,6 +72,11 @@ class PPOConfig:
   """Draw every env's restart state anew before each rollout (one batched reset per
   iteration), so automatic resets start from fresh random states; False: each env restarts
   from its own first initial state, brax's AutoResetWrapper convention."""
+  staggered_starts: bool = False
+  """Start each env's first episode at a random step of the time limit (its episode
+  counter drawn uniformly below the limit), so time-limit restarts spread over every
+  iteration; False: every env starts at step 0, and on a task that never terminates all
+  restart in the same iteration, leaving most rollouts without a step near a reset."""
   obs_clip: float | None = OBS_CLIP
   """Normalised observations are clipped to [-obs_clip, obs_clip] wherever PPO reads them
   (rollout, value targets, update, AIRL's log pi; ``evaluation.gaussian_policy_fn`` takes it
