@@ -181,6 +181,11 @@ def test_phase_groups_evaluations_by_the_envs_shared_episode_clock(tmp_path):
     render("phase\nno_envs", tmp_path)
   with pytest.raises(SummaryError, match="episode="):
     render("phase episode=ten\nr", tmp_path)
+  config = json.loads((tmp_path / "s" / "config.json").read_text())
+  config["recipe"]["ppo"]["staggered_starts"] = True
+  (tmp_path / "s" / "config.json").write_text(json.dumps(config))
+  with pytest.raises(SummaryError, match="staggered"):
+    render("phase\ns", tmp_path)
 
 
 def test_a_results_tree_task_and_its_program(tmp_path):

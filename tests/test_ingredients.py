@@ -142,13 +142,18 @@ def test_gradient_penalty_enters_the_loss_with_its_traced_weight():
   assert max(jax.tree.leaves(delta)) > 0.0
 
 
+def limit_length_rollouts(num_envs: int, length: int, **switches):
+  """A PPO learner on the probe whose rollouts are as long as its time limit, and its state."""
+  raw = PointMass()
+  config = dataclasses.replace(PPO_CONFIG, num_envs=num_envs, unroll_length=length,
+                               num_unrolls=1, num_minibatches=1, **switches)
+  ppo = PPO.create(config, envs.wrap_for_training(raw, episode_length=length), raw.action_size)
+  return ppo, ppo.init(jax.random.PRNGKey(0), 2)
+
+
 @pytest.mark.parametrize("fresh", [False, True])
 def test_automatic_resets_start_from_fresh_states_only_when_asked(fresh):
-  raw = PointMass()
-  config = dataclasses.replace(PPO_CONFIG, num_envs=4, unroll_length=3, num_unrolls=1,
-                               num_minibatches=1, fresh_resets=fresh)
-  ppo = PPO.create(config, envs.wrap_for_training(raw, episode_length=3), raw.action_size)
-  state = ppo.init(jax.random.PRNGKey(0), 2)
+  ppo, state = limit_length_rollouts(4, 3, fresh_resets=fresh)
   collect = jax.jit(ppo.collect)
   restarts = []
   for i in range(3):  # each 3-step rollout ends on the time limit: every env resets
@@ -164,11 +169,7 @@ def test_automatic_resets_start_from_fresh_states_only_when_asked(fresh):
 
 @pytest.mark.parametrize("staggered", [False, True])
 def test_staggered_starts_spread_the_time_limit_restarts_over_the_iterations(staggered):
-  raw = PointMass()
-  config = dataclasses.replace(PPO_CONFIG, num_envs=64, unroll_length=10, num_unrolls=1,
-                               num_minibatches=1, staggered_starts=staggered)
-  ppo = PPO.create(config, envs.wrap_for_training(raw, episode_length=10), raw.action_size)
-  state = ppo.init(jax.random.PRNGKey(0), 2)
+  ppo, state = limit_length_rollouts(64, 10, staggered_starts=staggered)
   steps = np.asarray(state.env_state.info["steps"])
   assert steps.min() >= 0 and steps.max() < 10
   _, traj, _ = jax.jit(ppo.collect)(state, jax.random.PRNGKey(1))

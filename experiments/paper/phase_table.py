@@ -24,6 +24,8 @@ def phase(sources, o, d) -> tuple[list[str], list[list[str]]]:
     num_envs = s.facts.get("num_envs")
     if not num_envs:
       raise SummaryError(f"phase: {s.path}: no num_envs in its config.json's recipe")
+    if s.facts.get("staggered_starts"):
+      raise SummaryError(f"phase: {s.path}: its envs started staggered, on no shared clock")
     bins = [[] for _ in range(_PHASE_BINS)]
     for g in s.groups:
       for i, steps in enumerate(g.steps):

@@ -201,6 +201,7 @@ def _run_facts(path: Path, data: dict, header, rows) -> dict:
       "policy_min_std": (recipe.get("ppo") or {}).get("policy_min_std"),
       "matmul_precision": recipe.get("matmul_precision"),
       "num_envs": (recipe.get("ppo") or {}).get("num_envs"),
+      "staggered_starts": (recipe.get("ppo") or {}).get("staggered_starts", False),
   }
 
 
