@@ -26,18 +26,11 @@ def test_the_run_is_the_issue_command():
 
 def test_its_recipe_is_halfcheetahs_from_scratch_recipe():
   recorded = json.loads((RUN / "config.json").read_text())["recipe"]
-  for name, value in build.ADDED_SETTINGS.items():  # settings added since it ran, as it ran
-    *path, leaf = name.split(".")
-    tree = recorded
-    for part in path:
-      tree = tree[part]
-    tree.setdefault(leaf, value)
-  kin = json.loads(json.dumps(build.recipe_record(RunConfig(env="halfcheetah")), default=str))
+  # recipe_changes reads settings added since it ran as it ran them (build.ADDED_SETTINGS);
   # fixed_horizon and normalize_reward are what the task makes of the recipe (CheetahRun
   # never terminates), not the recipe's settings
-  for key in ("ppo", "hparams", "adversarial", "total_steps", "init_from_bc",
-              "matmul_precision"):
-    assert recorded[key] == kin[key], key
+  changes = build.recipe_changes(RunConfig(env="halfcheetah"), recorded)
+  assert [c for c in changes if not c.startswith(("fixed_horizon:", "normalize_reward:"))] == []
 
 
 def test_every_chunk_finished():
