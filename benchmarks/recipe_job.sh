@@ -41,11 +41,12 @@
 #   sets t's k list, e.g. K=0,10). Playground tasks need its wheels on the card: carry
 #   .whl-playground (playground 0.2.0, lxml, mediapy; MJX's JAX implementation needs no
 #   warp-lang) and install it with .whl.
-# PLAN z: staggered first episodes (PPOConfig.staggered_starts) on and off, two programs side
-#   by side, on each task of TASKS (default: playground:CheetahRun, whose stalls cluster
-#   before the envs' shared time limit: results/playground_cheetahrun/README.md): the task's
-#   from-scratch recipe, k = 0, 10 x 5 seeds, 6.14M env steps (HalfCheetah's) in 20 chunks,
-#   64 evaluation episodes.
+# PLAN z: staggered first episodes (PPOConfig.staggered_starts) on, two programs side by
+#   side, on each task of TASKS (default: playground:CheetahRun, whose stalls cluster before
+#   the envs' shared time limit: results/playground_cheetahrun/README.md, whose runs are the
+#   same recipe with it off): the task's from-scratch recipe, k = 0, 10 x 5 seeds at 6.14M
+#   env steps (HalfCheetah's), and k = 0 x 5 seeds at twice that, 20 chunks, 64 evaluation
+#   episodes.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
@@ -158,10 +159,10 @@ elif [ "$plan" = h ]; then
   s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 20 &
 elif [ "$plan" = z ]; then
   for task in ${TASKS:-playground:CheetahRun}; do
-    for on in true false; do
-      search "$task" "staggered_$on" recipe "staggered_starts=$on" "" --seeds 5 \
-        --total-steps 6144000 --eval-episodes 64 &
-    done
+    search "$task" staggered_true recipe staggered_starts=true "" --seeds 5 \
+      --total-steps 6144000 --eval-episodes 64 &
+    search "$task" staggered_true_x2 recipe staggered_starts=true "" --k 0 --seeds 5 \
+      --total-steps 12288000 --eval-episodes 64 &
     wait
   done
 elif [ "$plan" = o ]; then
