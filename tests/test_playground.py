@@ -75,8 +75,8 @@ def test_adapter_steps_the_task_with_its_config():
   assert (env.observation_size, env.action_size, env.episode_length, env.mj_model) == (
       4, 2, 200, "model")
   spec = external.spec_of("playground:FakeRun", env)
-  assert (spec.terminates, spec.never_terminates, spec.episode_length, spec.recipe_from) == (
-      False, True, 200, "halfcheetah")
+  assert (spec.terminates, spec.never_terminates, spec.episode_length, spec.recipe_from,
+          spec.staggered_starts) == (False, True, 200, "halfcheetah", True)
   state = env.reset(jax.random.PRNGKey(0))
   x0 = np.asarray(state.pipeline_state)
   state = env.step(state, jnp.array([0.5, -0.25]))

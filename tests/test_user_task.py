@@ -3,6 +3,7 @@ from the env, its recipes are the closest built-in task's (and say so), and ever
 runs on it end to end: expert training, demos, C-GAIL (``--preset smoke``) and render. Bad
 names and factories are one line and exit 2."""
 
+import dataclasses
 import json
 
 import jax
@@ -12,7 +13,7 @@ import pytest
 
 from cgail_jax import envs, recipes
 from cgail_jax.data import demos, experts
-from cgail_jax.host import cli, runner
+from cgail_jax.host import build, cli, runner
 from cgail_jax.host.config import RunConfig
 from test_train_expert import ROOT, load_script
 
@@ -40,6 +41,21 @@ def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
   assert envs.file_name("hopper") == "hopper" and envs.recipe_task("hopper") == "hopper"
 
 
+def test_an_env_asks_for_staggered_starts_and_the_flag_overrides_it():
+  staggered = "tests.user_env:make_staggered"
+  assert envs.task_spec(staggered).staggered_starts and not envs.task_spec(TASK).staggered_starts
+  on = build.imitation_recipe(RunConfig(env=staggered))
+  assert on == dataclasses.replace(recipes.IMITATION["halfcheetah"], ppo=dataclasses.replace(
+      recipes.IMITATION["halfcheetah"].ppo, staggered_starts=True))
+  assert build.imitation_recipe(RunConfig(env=staggered, staggered_starts=False)) == (
+      recipes.IMITATION["halfcheetah"])
+  assert build.imitation_recipe(RunConfig(env="hopper", staggered_starts=True)).ppo == (
+      dataclasses.replace(recipes.IMITATION["hopper"].ppo, staggered_starts=True))
+  # the record says what ran: a resume reads it back, whatever the env says by then
+  assert build.config_record(RunConfig(env=staggered))["staggered_starts"] is True
+  assert build.config_record(RunConfig(env=TASK))["staggered_starts"] is False
+
+
 @pytest.mark.parametrize("name, message", [
     ("nope", "unknown task 'nope'; valid tasks: ant, halfcheetah, hopper, pointmass, "
              "swimmer, walker2d (built in), playground:<Name>"),
@@ -53,6 +69,8 @@ def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
                                        "step: a brax-style env is needed"),
     ("tests.user_env:make_dict_observations", "observation_size must be an int >= 1, got "
                                               "{'state': (2,)}"),
+    ("tests.user_env:make_staggered_maybe", "tests.user_env:make_staggered_maybe: "
+                                            "staggered_starts must be True or False, got 'yes'"),
     ("hopper --recipe-from ant", "--recipe-from ant: hopper is built in and trains with its "
                                  "own recipes"),
     (TASK + " --recipe-from humanoid", "--recipe-from must be one of ant, halfcheetah, "

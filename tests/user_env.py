@@ -70,6 +70,18 @@ def make_walker_like():
   return env
 
 
+def make_staggered():
+  env = make_never_terminating()
+  env.staggered_starts = True
+  return env
+
+
+def make_staggered_maybe():
+  env = SlideMass()
+  env.staggered_starts = "yes"
+  return env
+
+
 def make_raising():
   raise RuntimeError("no licence for this simulator")
 

@@ -49,6 +49,9 @@ class TaskSpec:
   builtin: bool = True  # one of TASKS
   recipe_from: str | None = None  # not built in: the task of recipes.py it trains with
   recipe_why: str = ""  # ... and why that one
+  # the imitation recipe starts each env's first episode at a random step of the time
+  # limit (PPOConfig.staggered_starts), so the envs do not all restart together
+  staggered_starts: bool = False
 
 
 TASKS: dict[str, TaskSpec] = {

@@ -12,7 +12,11 @@ say more in optional attributes, read once when the task is first named:
   the time limit ends one; absent, the task is taken to possibly terminate;
 * ``recipe_from`` (a built-in task): whose recipes (``recipes.py``) it trains with; absent,
   hopper's for a task that may terminate, halfcheetah's for one that never does. The
-  commands' ``--recipe-from T`` overrides it.
+  commands' ``--recipe-from T`` overrides it;
+* ``staggered_starts`` (bool, default False): the adversarial learners start each training
+  env's first episode at a random step of the time limit, so the envs do not all restart
+  in the same iteration (``PPOConfig.staggered_starts``; run.py's ``--staggered-starts``
+  overrides it).
 
 The env is built once per process and shared by every ``envs.make`` of the task.
 """
@@ -132,10 +136,14 @@ def spec_of(name: str, env) -> envs.TaskSpec:
     raise envs.TaskError(f"{name}: recipe_from must be one of {', '.join(envs.TASKS)}, "
                          f"got {recipe_from!r}")
   why = getattr(env, "recipe_why", why)  # an adapter's own reason (playground.py's)
+  staggered = getattr(env, "staggered_starts", False)
+  if staggered not in (True, False):
+    raise envs.TaskError(f"{name}: staggered_starts must be True or False, got {staggered!r}")
   return envs.TaskSpec(
       constructor=lambda: _ENVS[name], mjx=envs.mj_model(env) is not None,
       terminates=may_terminate, never_terminates=not may_terminate, episode_length=length,
-      builtin=False, recipe_from=recipe_from, recipe_why=why, **sizes)
+      builtin=False, recipe_from=recipe_from, recipe_why=why,
+      staggered_starts=bool(staggered), **sizes)
 
 
 def make(spec: envs.TaskSpec, fixed_horizon: bool = False):

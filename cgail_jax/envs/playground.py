@@ -76,6 +76,10 @@ class PlaygroundEnv(Env):
     self.recipe_from = KIN.get(name, "halfcheetah")
     self.recipe_why = ("its kin among the built-in tasks" if name in KIN
                        else "the rule: it never terminates")
+    # no episode ends early and each starts from a random pose, so envs that all start at
+    # step 0 restart together and rollouts hold no start between the time limits
+    # (results/playground_cheetahrun/README.md)
+    self.staggered_starts = True
     size = env.observation_size
     self._observation_size = size  # Playground's: an eager eval_shape of reset
 

@@ -51,6 +51,10 @@ def imitation_recipe(cfg: RunConfig) -> recipes.ImitationRecipe:
     ppo_cfg = dataclasses.replace(ppo_cfg, num_envs=cfg.num_envs)
   if cfg.policy_min_std is not None:
     ppo_cfg = dataclasses.replace(ppo_cfg, policy_min_std=cfg.policy_min_std)
+  staggered = (cfg.staggered_starts if cfg.staggered_starts is not None
+               else envs.task_spec(cfg.env).staggered_starts)
+  if staggered != ppo_cfg.staggered_starts:
+    ppo_cfg = dataclasses.replace(ppo_cfg, staggered_starts=staggered)
   if cfg.policy_init_std is not None:  # above the recipe's floor too, not only the flag's
     networks.check_init_std(cfg.policy_init_std, ppo_cfg.policy_min_std, "--policy-init-std")
     ppo_cfg = dataclasses.replace(ppo_cfg, policy_init_std=cfg.policy_init_std)
@@ -187,6 +191,7 @@ def config_record(cfg: RunConfig) -> dict:
       disc_updates=recipe.adversarial.disc_updates,
       disc_batch_size=recipe.adversarial.disc_batch_size, init_from_bc=recipe.init_from_bc,
       policy_delay=int(recipe.hparams.ppo.policy_delay),
+      staggered_starts=recipe.ppo.staggered_starts,
       matmul_precision=cfg.run_matmul_precision(recipe))
   return {k: (str(v) if isinstance(v, Path) else v) for k, v in dataclasses.asdict(cfg).items()}
 

@@ -92,6 +92,10 @@ class RunConfig:
   """BC's (and DAgger's) L2 penalty on the policy parameters (default: the recipe's, 0)."""
   dagger_rounds_steps: Annotated[int | None, DEFAULT_IN_DOC] = None
   """BC steps per DAgger round (default: the recipe's, 500)."""
+  staggered_starts: Annotated[bool | None, DEFAULT_IN_DOC] = None
+  """Start each training env's first episode at a random step of the time limit, so the
+  envs do not all restart in the same iteration (default: the task's: on for Playground's
+  tasks, off for the built-in ones; a module:factory env's staggered_starts, else off)."""
   fixed_horizon: Annotated[bool | None, DEFAULT_IN_DOC] = None
   """Train on episodes that always run to the 1000-step limit (Ant, Hopper, Walker2d keep
   stepping after a fall; brax's terminate_when_unhealthy=False). Evaluation always uses the
