@@ -42,11 +42,10 @@
 #   .whl-playground (playground 0.2.0, lxml, mediapy; MJX's JAX implementation needs no
 #   warp-lang) and install it with .whl.
 # PLAN z: staggered first episodes (PPOConfig.staggered_starts) on, two programs side by
-#   side, on each task of TASKS (default: playground:CheetahRun, whose stalls cluster before
-#   the envs' shared time limit: results/playground_cheetahrun/README.md, whose runs are the
-#   same recipe with it off): the task's from-scratch recipe, k = 0, 10 x 5 seeds at 6.14M
-#   env steps (HalfCheetah's), and k = 0 x 5 seeds at twice that, 20 chunks, 64 evaluation
-#   episodes.
+#   side, on each task of TASKS (default: playground:CheetahRun; its committed runs, with
+#   them on and off: results/playground_cheetahrun/README.md): the task's from-scratch
+#   recipe, k = 0, 10 x 5 seeds at 6.14M env steps (HalfCheetah's), and k = 0 x 5 seeds at
+#   twice that, 20 chunks, 64 evaluation episodes.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u

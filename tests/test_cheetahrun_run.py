@@ -1,9 +1,13 @@
 """results/playground_cheetahrun/ holds what its README says: issue 61's command (``run.py
---env playground:CheetahRun --k 0,10 --seeds 5``, no recipe flag) at the from-scratch
-recipe of its kin among the built-in tasks, HalfCheetah, every chunk finished. Checked
-without the Playground extra: the recorded recipe against HalfCheetah's as built today."""
+--env playground:CheetahRun --k 0,10 --seeds 5``, no recipe flag) at the from-scratch recipe
+of its kin among the built-in tasks, HalfCheetah, with the staggered first episodes that
+Playground's tasks add; the control is that command with ``--staggered-starts False``, the
+variant GAIL at twice the steps; every chunk finished. Checked without the Playground extra:
+the recorded recipes against HalfCheetah's as built today."""
 
 import json
+
+import pytest
 
 from cgail_jax.host import build
 from cgail_jax.host.config import RunConfig
@@ -11,11 +15,18 @@ from cgail_jax.host.config import RunConfig
 from conftest import ROOT
 from test_scratch_runs import LEFT_TO_THE_RECIPE
 
-RUN = ROOT / "results" / "playground_cheetahrun" / "playground__CheetahRun"
+FOLDER = ROOT / "results" / "playground_cheetahrun"
+RUN = FOLDER / "playground__CheetahRun"
+CONTROL, VARIANT = FOLDER / "staggered_off", FOLDER / "variants" / "steps_12m"
+BEFORE = FOLDER / "staggered_off_h100" / "playground__CheetahRun"  # session 15's, on an H100
+
+
+def config(run):
+  return json.loads((run / "config.json").read_text())
 
 
 def test_the_run_is_the_issue_command():
-  args = json.loads((RUN / "config.json").read_text())["args"]
+  args = config(RUN)["args"]
   assert (args["env"], args["algo"], args["k"], args["seeds"], args["seed"]) == (
       "playground:CheetahRun", "cgail", "0,10", 5, 0)
   assert args.get("recipe", "scratch") == "scratch" and args["preset"] == "default"
@@ -24,27 +35,58 @@ def test_the_run_is_the_issue_command():
     assert args.get(flag) is None, flag
 
 
-def test_its_recipe_is_halfcheetahs_from_scratch_recipe():
-  recorded = json.loads((RUN / "config.json").read_text())["recipe"]
-  # recipe_changes reads settings added since it ran as it ran them (build.ADDED_SETTINGS);
-  # fixed_horizon and normalize_reward are what the task makes of the recipe (CheetahRun
-  # never terminates), not the recipe's settings
-  changes = build.recipe_changes(RunConfig(env="halfcheetah"), recorded)
+def test_the_control_and_the_variant_change_one_flag_each():
+  args = config(RUN)["args"]
+  differ = lambda run: {k for k, v in config(run)["args"].items() if args.get(k) != v}
+  assert differ(CONTROL) == {"staggered_starts", "out", "max_seconds"}
+  assert differ(VARIANT) == {"k", "total_steps", "out"}
+  assert config(VARIANT)["args"]["k"] == "0"
+  assert config(VARIANT)["args"]["total_steps"] == 2 * config(RUN)["recipe"]["total_steps"]
+
+
+@pytest.mark.parametrize("run, staggered", [(RUN, True), (VARIANT, True), (CONTROL, False),
+                                            (BEFORE, False)])
+def test_its_recipe_is_halfcheetahs_from_scratch_recipe_with_or_without_staggering(
+    run, staggered):
+  recorded = config(run)["recipe"]
+  # recipe_changes reads settings added since a run ran as it ran them
+  # (build.ADDED_SETTINGS); fixed_horizon and normalize_reward are what the task makes of
+  # the recipe (CheetahRun never terminates), not the recipe's settings
+  changes = build.recipe_changes(RunConfig(env="halfcheetah", staggered_starts=staggered),
+                                 recorded)
   assert [c for c in changes if not c.startswith(("fixed_horizon:", "normalize_reward:"))] == []
 
 
-def test_every_chunk_finished():
-  config = json.loads((RUN / "config.json").read_text())
-  done = json.loads((RUN / "eval.json").read_text())
-  assert done["chunks_done"] == done["chunks"] == config["args"]["chunks"]
+@pytest.mark.parametrize("run", [RUN, VARIANT, CONTROL, BEFORE])
+def test_every_chunk_finished(run):
+  done = json.loads((run / "eval.json").read_text())
+  assert done["chunks_done"] == done["chunks"] == config(run)["args"]["chunks"]
+
+
+def test_gail_clears_the_bar_staggered_and_not_without_as_the_readme_says():
+  def gail(run):
+    runs = json.loads((run / "eval.json").read_text())["runs"]
+    return sum(r["normalized_score"] for r in runs if r["k"] == 0) / 5
+  assert gail(RUN) >= 0.85 > gail(CONTROL)
+  text = " ".join((FOLDER / "README.md").read_text().split())
+  assert "It does, from scratch, with **staggered first episodes**" in text
+  assert "the same run ends far below the bar on the same card" in text
 
 
 def test_the_readme_quotes_the_stalled_seeds_final_returns_from_eval_json():
-  runs = json.loads((RUN / "eval.json").read_text())["runs"]
+  runs = json.loads((BEFORE / "eval.json").read_text())["runs"]
   final = {(r["k"], r["seed"]): r for r in runs}
-  text = " ".join((RUN.parent / "README.md").read_text().split())
+  text = " ".join((FOLDER / "README.md").read_text().split())
   quoted = [final[(0.0, s)] for s in (0, 3)]
   assert all(r["normalized_score"] < 0.05 for r in quoted)  # stalled, as the README says
   assert ("returns {:.1f} ± {:.1f} and {:.1f} ± {:.1f}".format(
       quoted[0]["return_mean"], quoted[0]["return_std"], quoted[1]["return_mean"],
       quoted[1]["return_std"]) in text)
+
+
+def test_the_readme_quotes_the_shipped_experts_evaluation():
+  expert = json.loads((ROOT / "data" / "experts" / "playground__CheetahRun" / "expert.json")
+                      .read_text())
+  text = " ".join((FOLDER / "README.md").read_text().split())
+  assert "{:.1f} ± {:.1f} over {} episodes".format(
+      expert["eval_return_mean"], expert["eval_return_std"], expert["eval_episodes"]) in text
