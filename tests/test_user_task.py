@@ -54,6 +54,9 @@ def test_an_env_asks_for_staggered_starts_and_the_flag_overrides_it():
   # the record says what ran: a resume reads it back, whatever the env says by then
   assert build.config_record(RunConfig(env=staggered))["staggered_starts"] is True
   assert build.config_record(RunConfig(env=TASK))["staggered_starts"] is False
+  old = build.config_record(RunConfig(env=staggered))
+  del old["staggered_starts"]  # a record from before the setting: its envs started together
+  assert build.from_record(old).staggered_starts is False
 
 
 @pytest.mark.parametrize("name, message", [

@@ -265,6 +265,8 @@ def from_record(record: dict) -> RunConfig:
             for k, v in record.items() if k in fields}
   if "recipe" not in record and _made_warm(record):
     values["recipe"] = "warm"  # recorded before --recipe, when warm was their default
+  if "staggered_starts" not in record:  # recorded before it: every env started at step 0
+    values["staggered_starts"] = False
   return RunConfig(**values)
 
 
