@@ -58,28 +58,28 @@ def make():
   return SlideMass()
 
 
-def make_never_terminating():
+def _saying(**attributes):
+  """The task with optional attributes set, as a user's env would say them."""
   env = SlideMass()
-  env.terminates = False
+  for name, value in attributes.items():
+    setattr(env, name, value)
   return env
+
+
+def make_never_terminating():
+  return _saying(terminates=False)
 
 
 def make_walker_like():
-  env = SlideMass()
-  env.recipe_from = "walker2d"
-  return env
+  return _saying(recipe_from="walker2d")
 
 
 def make_staggered():
-  env = make_never_terminating()
-  env.staggered_starts = True
-  return env
+  return _saying(terminates=False, staggered_starts=True)
 
 
 def make_staggered_maybe():
-  env = SlideMass()
-  env.staggered_starts = "yes"
-  return env
+  return _saying(staggered_starts="yes")
 
 
 def make_raising():
