@@ -41,16 +41,11 @@
 #   sets t's k list, e.g. K=0,10). Playground tasks need its wheels on the card: carry
 #   .whl-playground (playground 0.2.0, lxml, mediapy; MJX's JAX implementation needs no
 #   warp-lang) and install it with .whl.
-# PLAN z: staggered first episodes (PPOConfig.staggered_starts) on, two programs side by
-#   side, on each task of TASKS (default: playground:CheetahRun; its committed runs, with
-#   them on and off: results/playground_cheetahrun/README.md): the task's from-scratch
-#   recipe, k = 0, 10 x 5 seeds at 6.14M env steps (HalfCheetah's), and k = 0 x 5 seeds at
-#   twice that, 20 chunks, 64 evaluation episodes.
 # SECONDS bounds each program (compilation included; each stops before a chunk that would
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfhopz]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p|z]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfhop]$ ]]; then
+  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -61,7 +56,6 @@ case $plan in  # the share of the card's memory a process takes: plans s and f r
   s|f) share=0.12 ;;
   g) share=0.14 ;;
   h) share=0.2 ;;
-  z) share=0.45 ;;
   *) share=0.9 ;;
 esac
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
@@ -156,14 +150,6 @@ elif [ "$plan" = h ]; then
   s walker2d floor_e256 recipe "$scratch,$floor" "$lr" 10000000 20 &
   s halfcheetah brax_e2048 brax "$e2048" "$lr" 10000000 20 &
   s halfcheetah brax_e256 brax "$scratch" "$lr" 10000000 20 &
-elif [ "$plan" = z ]; then
-  for task in ${TASKS:-playground:CheetahRun}; do
-    search "$task" staggered_true recipe staggered_starts=true "" --seeds 5 \
-      --total-steps 6144000 --eval-episodes 64 &
-    search "$task" staggered_true_x2 recipe staggered_starts=true "" --k 0 --seeds 5 \
-      --total-steps 12288000 --eval-episodes 64 &
-    wait
-  done
 elif [ "$plan" = o ]; then
   grid="grad_penalty=0,10;entropy_cost=1e-3,1e-2;disc_learning_rate=3e-4,1e-4"
   gp="gradient_penalty=true"
