@@ -25,6 +25,15 @@ def config(run):
   return json.loads((run / "config.json").read_text())
 
 
+def final_runs(run):
+  return json.loads((run / "eval.json").read_text())["runs"]
+
+
+def readme():
+  """The README with its line breaks as spaces, as a quote spans them."""
+  return " ".join((FOLDER / "README.md").read_text().split())
+
+
 def test_the_run_is_the_issue_command():
   args = config(RUN)["args"]
   assert (args["env"], args["algo"], args["k"], args["seeds"], args["seed"]) == (
@@ -36,12 +45,12 @@ def test_the_run_is_the_issue_command():
 
 
 def test_the_control_and_the_variant_change_one_flag_each():
-  args = config(RUN)["args"]
-  differ = lambda run: {k for k, v in config(run)["args"].items() if args.get(k) != v}
-  assert differ(CONTROL) == {"staggered_starts", "out", "max_seconds"}
-  assert differ(VARIANT) == {"k", "total_steps", "out"}
-  assert config(VARIANT)["args"]["k"] == "0"
-  assert config(VARIANT)["args"]["total_steps"] == 2 * config(RUN)["recipe"]["total_steps"]
+  run = config(RUN)
+  control, variant = config(CONTROL)["args"], config(VARIANT)["args"]
+  differ = lambda other: {k for k, v in other.items() if run["args"].get(k) != v}
+  assert differ(control) == {"staggered_starts", "out", "max_seconds"}
+  assert differ(variant) == {"k", "total_steps", "out"}
+  assert variant["k"] == "0" and variant["total_steps"] == 2 * run["recipe"]["total_steps"]
 
 
 @pytest.mark.parametrize("run, staggered", [(RUN, True), (VARIANT, True), (CONTROL, False),
@@ -64,19 +73,19 @@ def test_every_chunk_finished(run):
 
 
 def test_gail_clears_the_bar_staggered_and_not_without_as_the_readme_says():
-  def gail(run):
-    runs = json.loads((run / "eval.json").read_text())["runs"]
-    return sum(r["normalized_score"] for r in runs if r["k"] == 0) / 5
+  def gail(run):  # the seed mean at k = 0
+    scores = [r["normalized_score"] for r in final_runs(run) if r["k"] == 0]
+    assert len(scores) == config(run)["args"]["seeds"]
+    return sum(scores) / len(scores)
   assert gail(RUN) >= 0.85 > gail(CONTROL)
-  text = " ".join((FOLDER / "README.md").read_text().split())
+  text = readme()
   assert "It does, from scratch, with **staggered first episodes**" in text
   assert "the same run ends far below the bar on the same card" in text
 
 
 def test_the_readme_quotes_the_stalled_seeds_final_returns_from_eval_json():
-  runs = json.loads((BEFORE / "eval.json").read_text())["runs"]
-  final = {(r["k"], r["seed"]): r for r in runs}
-  text = " ".join((FOLDER / "README.md").read_text().split())
+  final = {(r["k"], r["seed"]): r for r in final_runs(BEFORE)}
+  text = readme()
   quoted = [final[(0.0, s)] for s in (0, 3)]
   assert all(r["normalized_score"] < 0.05 for r in quoted)  # stalled, as the README says
   assert ("returns {:.1f} ± {:.1f} and {:.1f} ± {:.1f}".format(
@@ -87,6 +96,5 @@ def test_the_readme_quotes_the_stalled_seeds_final_returns_from_eval_json():
 def test_the_readme_quotes_the_shipped_experts_evaluation():
   expert = json.loads((ROOT / "data" / "experts" / "playground__CheetahRun" / "expert.json")
                       .read_text())
-  text = " ".join((FOLDER / "README.md").read_text().split())
   assert "{:.1f} ± {:.1f} over {} episodes".format(
-      expert["eval_return_mean"], expert["eval_return_std"], expert["eval_episodes"]) in text
+      expert["eval_return_mean"], expert["eval_return_std"], expert["eval_episodes"]) in readme()
