@@ -45,7 +45,7 @@
 # pass it); logs, run files, demos and the search tables are written under OUT.
 set -u
 if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ $1 =~ ^[1-9][0-9]*$ ]] || ! [[ ${3:-t} =~ ^[tmsgfhop]$ ]]; then
-  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p]" >&2
+  echo "usage: [TASKS=\"t1 t2\"] [K=k1,k2] [FLAGS=...] bash benchmarks/recipe_job.sh SECONDS OUT [t|m|s|g|f|h|o|p]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-t}
@@ -85,7 +85,8 @@ default() {  # task [run.py's other flags]
   log "run.py $task" $?
 }
 if [ "$plan" = t ]; then
-  for task in ${TASKS:-halfcheetah}; do default "$task"; done
+  # FLAGS: more run.py flags for every task, e.g. FLAGS="--fixed-horizon False"
+  for task in ${TASKS:-halfcheetah}; do default "$task" ${FLAGS:-}; done
 elif [ "$plan" = p ]; then
   for task in ${TASKS:-playground:CheetahRun}; do
     name=$(file_name "$task") || exit 2

@@ -260,5 +260,5 @@ class Adversarial:
     ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn,
                                             **self._generator_control(hparams, traj))
     metrics = {**ppo_metrics, **disc_metrics, **episode_metrics(stats, traj),
-               "disc/reward_mean": jnp.mean(raw)}
+               "disc/reward_mean": jnp.mean(raw), "disc/reward_std": jnp.std(raw)}
     return state.replace(ppo=ppo_state), metrics

@@ -50,8 +50,25 @@ class Batch(NamedTuple):
   log_pi: jnp.ndarray     # float32 [N], log pi(action | obs) under the current policy (AIRL)
 
 
+CAP_TOLERANCE = 0.01  # |D - D*| under which a sample counts as held at the cap
+
+
+def d_cap(k):
+  """D*(k) = 1/4 + sqrt(1/16 + 1/k), the expert-side minimiser of -log D + k/2 (D - 1/2)^2
+  for k > 2 (the policy side's is 1 - D*): where the discriminator separates the batches,
+  the controller holds every expert sample there and every policy sample at 1 - D*, so
+  GAIL's reward -log(1 - D) bottoms out at -log D*. For k <= 2 the minimiser lies at D >= 1
+  (no interior optimum, no cap): NaN. float32, k's shape."""
+  k = jnp.asarray(k, jnp.float32)
+  return jnp.where(k > 2, 0.25 + jnp.sqrt(0.0625 + 1.0 / jnp.maximum(k, 2.0)), jnp.nan)
+
+
 def controlled_loss(expert_logits, policy_logits, k):
   """BCE plus the paper's controller on both batches. Returns (loss, metrics).
+
+  Besides the loss's parts, the metrics hold the controller's diagnostics: the std of D over
+  each batch, and the share of each batch held at the cap (``d_cap``; within
+  ``CAP_TOLERANCE`` of D* on the expert batch, of 1 - D* on the policy's; 0 where k <= 2).
 
   Args:
     expert_logits: float32 [Ne]; policy_logits: float32 [Np]; k: traced scalar >= 0.
@@ -71,8 +88,21 @@ def controlled_loss(expert_logits, policy_logits, k):
       "disc/policy_acc": jnp.mean(policy_logits < 0),
       "disc/abs_D_minus_half": 0.5 * (jnp.mean(jnp.abs(d_expert - 0.5))
                                       + jnp.mean(jnp.abs(d_policy - 0.5))),
+      "disc/expert_D_std": jnp.std(d_expert),
+      "disc/policy_D_std": jnp.std(d_policy),
+      **at_cap(d_expert, d_policy, k),
   }
   return bce + control, metrics
+
+
+def at_cap(d_expert, d_policy, k) -> dict:
+  """The shares of expert samples within ``CAP_TOLERANCE`` of D*(k) and of policy samples
+  within it of 1 - D*(k) (``d_cap``), float32 []; both 0 where k <= 2."""
+  cap = d_cap(k)
+  share = lambda d, target: jnp.where(
+      k > 2, jnp.mean(jnp.abs(d - jnp.nan_to_num(target)) < CAP_TOLERANCE), 0.0)
+  return {"disc/expert_at_cap": share(d_expert, cap),
+          "disc/policy_at_cap": share(d_policy, 1.0 - cap)}
 
 
 def gail_reward(logits):

@@ -5,7 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from cgail_jax.discriminator import Batch, Discriminator, controlled_loss, gail_reward
+from cgail_jax.discriminator import (Batch, Discriminator, controlled_loss, d_cap,
+                                     gail_reward)
 from cgail_jax.normalization import RunningStats
 
 
@@ -54,6 +55,65 @@ def test_metrics_on_a_known_batch():
   np.testing.assert_allclose(m["disc/policy_acc"], 0.5)
   np.testing.assert_allclose(m["disc/expert_D"], np.mean(1 / (1 + np.exp(-np.asarray(le)))),
                              rtol=1e-6)
+
+
+def descend_free_logits(k, steps=4000, lr=0.5):
+  """Free expert and policy logits (3 each, spread starts) after plain gradient descent on
+  ``controlled_loss``: with nothing tying them together, each goes to its own minimiser."""
+  le, lp = jnp.array([-2.0, 0.0, 3.0]), jnp.array([2.0, 0.0, -3.0])
+  grad = jax.jit(jax.grad(lambda a, b: controlled_loss(a, b, k)[0], argnums=(0, 1)))
+  for _ in range(steps):
+    ge, gp = grad(le, lp)
+    le, lp = le - lr * ge, lp - lr * gp
+  return le, lp
+
+
+@pytest.mark.parametrize("k", [3.0, 10.0])
+def test_free_logits_stop_at_the_cap_for_k_above_two(k):
+  le, lp = descend_free_logits(k)
+  cap = 0.25 + np.sqrt(1 / 16 + 1 / k)  # the root of -1/D + k (D - 1/2) = 0, worked by hand
+  np.testing.assert_allclose(jax.nn.sigmoid(le), cap, atol=1e-4)
+  np.testing.assert_allclose(jax.nn.sigmoid(lp), 1 - cap, atol=1e-4)
+  np.testing.assert_allclose(d_cap(k), cap, rtol=1e-6)
+  _, m = controlled_loss(le, lp, k)
+  assert float(m["disc/expert_at_cap"]) == float(m["disc/policy_at_cap"]) == 1.0
+  # GAIL's reward of a policy sample held at the cap: the floor -log D*
+  np.testing.assert_allclose(gail_reward(lp), -np.log(cap), atol=1e-3)
+  if k == 10.0:
+    np.testing.assert_allclose([cap, -np.log(cap)], [0.653, 0.426], atol=5e-4)
+
+
+@pytest.mark.parametrize("k", [0.1, 1.0])
+def test_free_logits_have_no_interior_optimum_for_k_up_to_two(k):
+  # the gradient in D, -1/D + k (D - 1/2), is negative on all of (0, 1) for k <= 2: the
+  # logits keep growing apart, D leaves every cap behind
+  le, lp = descend_free_logits(k)
+  assert np.all(np.asarray(le) > 5.0) and np.all(np.asarray(lp) < -5.0)
+  d = np.linspace(0.01, 0.99, 99)
+  assert np.all(-1 / d + k * (d - 0.5) < 0)
+  assert np.isnan(float(d_cap(k)))
+  _, m = controlled_loss(le, lp, k)
+  assert float(m["disc/expert_at_cap"]) == float(m["disc/policy_at_cap"]) == 0.0
+
+
+def test_diagnostics_on_fixed_logits_worked_by_hand():
+  k = 10.0
+  cap = 0.25 + np.sqrt(0.0625 + 0.1)
+  logit = lambda d: float(np.log(d) - np.log1p(-d))
+  # expert D: two at the cap, one 0.005 off it (in), one 0.02 off (out); policy D: one at
+  # 1 - cap, three far from it
+  d_e = np.array([cap, cap, cap + 0.005, cap - 0.02])
+  d_p = np.array([1 - cap, 0.1, 0.2, 0.9])
+  _, m = controlled_loss(jnp.array([logit(d) for d in d_e]),
+                         jnp.array([logit(d) for d in d_p]), k)
+  np.testing.assert_allclose(m["disc/expert_at_cap"], 0.75)
+  np.testing.assert_allclose(m["disc/policy_at_cap"], 0.25)
+  np.testing.assert_allclose(m["disc/expert_D_std"], np.std(d_e), rtol=1e-4)
+  np.testing.assert_allclose(m["disc/policy_D_std"], np.std(d_p), rtol=1e-5)
+  # the same D at k = 2: no cap, so no sample counts as held at one
+  _, m2 = controlled_loss(jnp.array([logit(d) for d in d_e]),
+                          jnp.array([logit(d) for d in d_p]), 2.0)
+  assert float(m2["disc/expert_at_cap"]) == float(m2["disc/policy_at_cap"]) == 0.0
 
 
 def test_gail_reward_is_minus_log_one_minus_d_and_increasing():

@@ -71,12 +71,42 @@ def test_fixed_horizon_turns_off_termination_only_where_a_task_terminates():
       assert not hasattr(fixed, "_terminate_when_unhealthy")
 
 
-def test_fixed_horizon_and_reward_normalization_default_on_for_airl_only():
+def test_fallen_walker_is_flagged_at_the_fixed_horizon_where_the_standard_task_ends():
+  """One healthy env and one whose torso is lowered below brax's healthy range (rootz
+  -0.6 from 1.25: 0.65 < 0.8), one step of each task from the same states."""
+  standard, fixed = envs.make("walker2d"), envs.make("walker2d", fixed_horizon=True)
+
+  def one(env, key, dz):
+    state = env.reset(key)
+    q = state.pipeline_state.q.at[1].add(dz)
+    state = state.replace(pipeline_state=env.pipeline_init(q, state.pipeline_state.qd))
+    state = env.step(state, jnp.zeros(env.action_size))
+    return state.done, state.info.get(envs.UNHEALTHY, state.done)
+
+  @jax.jit
+  def step_both(key):
+    keys, dz = jax.random.split(key, 2), jnp.array([0.0, -0.6])
+    return [jax.vmap(lambda k, d, env=env: one(env, k, d))(keys, dz)
+            for env in (standard, fixed)]
+
+  (done, _), (fixed_done, unhealthy) = jax.device_get(step_both(jax.random.PRNGKey(0)))
+  np.testing.assert_array_equal(done, [0.0, 1.0])
+  np.testing.assert_array_equal(fixed_done, [0.0, 0.0])
+  np.testing.assert_array_equal(unhealthy, [0.0, 1.0])
+
+
+def test_fixed_horizon_and_reward_normalization_defaults():
   from cgail_jax.host.config import RunConfig
   assert RunConfig(algo="airl").train_fixed_horizon()
-  for algo in ("gail", "cgail", "dagger"):
-    assert not RunConfig(algo=algo).train_fixed_horizon()
-  assert RunConfig(algo="gail", fixed_horizon=True).train_fixed_horizon()
+  assert not RunConfig(algo="dagger").train_fixed_horizon()
+  # gail and cgail: seals' fixed horizon where a task terminates, as the paper's benchmark
+  for algo in ("gail", "cgail"):
+    for env in ("ant", "hopper", "walker2d"):
+      assert RunConfig(algo=algo, env=env).train_fixed_horizon(), (algo, env)
+      assert not RunConfig(algo=algo, env=env, fixed_horizon=False).train_fixed_horizon()
+    for env in ("halfcheetah", "swimmer", "pointmass"):  # nothing to fix: their recipes stand
+      assert not RunConfig(algo=algo, env=env).train_fixed_horizon(), (algo, env)
+  assert RunConfig(algo="gail", env="swimmer", fixed_horizon=True).train_fixed_horizon()
   assert not RunConfig(algo="airl", fixed_horizon=False).train_fixed_horizon()
   assert RunConfig(algo="airl").train_normalize_reward()
   assert not RunConfig(algo="cgail").train_normalize_reward()

@@ -143,15 +143,16 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
     return external.make(spec, fixed_horizon)
   if not spec.mjx:
     return spec.constructor()
+  fixed = fixed_horizon and spec.terminates
   if name == "swimmer":
     env = spec.constructor()
-  elif fixed_horizon and spec.terminates:
+  elif fixed:
     env = spec.constructor(backend="mjx", terminate_when_unhealthy=False)
   else:
     env = spec.constructor(backend="mjx")
   chosen = solver_lib.resolve(name, settings)
   env.sys = solver_lib.apply(on_local_device(env.sys), chosen)
-  return env
+  return HealthFlag(env) if fixed else env
 
 
 def make_eval_and_train(name: str, fixed_horizon: bool):
@@ -182,6 +183,27 @@ def on_local_device(sys):
   local = mjx.put_model(sys.mj_model, device=jax.local_devices()[0])
   fresh = sys.replace(**local.__dict__)
   return jax.tree_util.tree_map(lambda old, new: new if foreign(old) else old, sys, fresh)
+
+
+UNHEALTHY = "unhealthy"  # info key: 1 where the standard task would have ended the episode
+
+
+class HealthFlag(Wrapper):
+  """A built-in task at the fixed horizon (brax's ``terminate_when_unhealthy=False``) with
+  ``info["unhealthy"]``: 1.0 at a step where the standard task would have ended the episode
+  (the agent fell), so training can tell standing from lying on the floor. brax pays the
+  healthy bonus only while healthy there, so its ``reward_healthy`` metric is the flag's
+  complement, times the bonus."""
+
+  def reset(self, rng) -> State:
+    state = self.env.reset(rng)
+    state.info[UNHEALTHY] = jax.numpy.zeros_like(state.reward)
+    return state
+
+  def step(self, state: State, action) -> State:
+    state = self.env.step(state, action)
+    state.info[UNHEALTHY] = 1.0 - state.metrics["reward_healthy"] / self.env._healthy_reward
+    return state
 
 
 class FinalObsWrapper(Wrapper):
@@ -219,5 +241,5 @@ def wrap_for_training(env: Env, episode_length: int = EPISODE_LENGTH) -> Env:
 __all__ = [
     "EPISODE_LENGTH", "PAPER_TASKS", "TASKS", "TaskError", "TaskSpec", "UnknownTaskError",
     "file_name", "make", "mj_model", "recipe_origin", "recipe_task", "task_spec", "wrap_for_training",
-    "FinalObsWrapper",
+    "FinalObsWrapper", "HealthFlag", "UNHEALTHY",
 ]

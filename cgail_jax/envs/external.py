@@ -153,10 +153,17 @@ def make(spec: envs.TaskSpec, fixed_horizon: bool = False):
 
 
 class NoTermination(Wrapper):
-  """Steps on after the task says an episode ended (its ``done`` is dropped), so episodes
-  run to the time limit: a fixed horizon for a task whose own code cannot switch off its
-  termination (brax's built-in tasks take ``terminate_when_unhealthy=False`` instead)."""
+  """Steps on after the task says an episode ended (its ``done`` is dropped, and kept as
+  ``info["unhealthy"]``), so episodes run to the time limit: a fixed horizon for a task whose
+  own code cannot switch off its termination (brax's built-in tasks take
+  ``terminate_when_unhealthy=False`` instead, ``envs.HealthFlag``)."""
+
+  def reset(self, rng) -> State:
+    state = self.env.reset(rng)
+    state.info[envs.UNHEALTHY] = jnp.zeros_like(state.done)
+    return state
 
   def step(self, state: State, action) -> State:
     state = self.env.step(state, action)
+    state.info[envs.UNHEALTHY] = state.done
     return state.replace(done=jnp.zeros_like(state.done))

@@ -242,11 +242,19 @@ def recipe_from_record(task: str, override: str | None = None) -> dict:
   return {"recipe_from": {"task": base, "why": why}}
 
 
-def announce_recipe_from(task: str, override: str | None = None) -> None:
-  """One stderr line saying which built-in task's recipes a task not built in trains with."""
-  if not envs.task_spec(task).builtin and jax.process_index() == 0:
+def announce_recipe_from(task: str, override: str | None = None,
+                         fixed_horizon: bool = False) -> None:
+  """One stderr line saying which built-in task's recipes a task not built in trains with,
+  and, where ``fixed_horizon`` (the run trains a task that may terminate at the fixed
+  horizon), that its episodes run to the time limit."""
+  spec = envs.task_spec(task)
+  if not spec.builtin and jax.process_index() == 0:
     base, why = envs.recipe_origin(task, override)
-    print(f"{task}: not a built-in task; its recipes are {base}'s ({why})", file=sys.stderr)
+    horizon = ("; it trains at the fixed horizon, every episode to the time limit "
+               "(--fixed-horizon False: the terminating task)"
+               if fixed_horizon and spec.terminates else "")
+    print(f"{task}: not a built-in task; its recipes are {base}'s ({why}){horizon}",
+          file=sys.stderr)
 
 
 def check_demos(task: str, spec: envs.TaskSpec, path) -> None:

@@ -1,11 +1,15 @@
 """``curves.png`` of a run directory: every run of the sweep, drawn from ``metrics.csv``.
 
-Three panels: the normalised score against env steps and against training wall time, one
-line per run (``eval/normalized_score[k=..,seed=..]``), and the discriminator's mean D on
-expert (solid) and policy (dashed) samples against env steps. A run without a normalised
-score (an expert's PPO) plots its return instead; one without a discriminator (BC, DAgger,
-PPO) leaves the D panel out. The host loop redraws it after a chunk once ``EVERY_S``
-seconds have passed since its last drawing, and when it stops.
+Panels, three to a row: the normalised score against env steps and against training wall
+time, one line per run (``eval/normalized_score[k=..,seed=..]``), and the discriminator's
+mean D on expert (solid) and policy (dashed) samples against env steps; then, against env
+steps, the controller's diagnostics (``DIAGNOSTICS``: the std of D on each batch, the share
+of each batch at the cap D*(k), the learned reward's std over a rollout) and the training
+episodes' (their mean length, the share of steps in states the standard task ends on). A
+run without a normalised score (an expert's PPO) plots its return instead; a panel whose
+columns a run lacks (BC's, DAgger's, PPO's discriminator) is left out. The host loop
+redraws it after a chunk once ``EVERY_S`` seconds have passed since its last drawing, and
+when it stops.
 """
 
 from __future__ import annotations
@@ -23,6 +27,18 @@ from cgail_jax.host import rundir, sharding
 FILENAME = "curves.png"
 SCORES = ("eval/normalized_score", "eval/return", "env/episode_return")  # first one present
 D_EXPERT, D_POLICY = "disc/expert_D", "disc/policy_D"
+# (title, y label, solid column, dashed column or None, y limits or None): one panel each
+DIAGNOSTICS = (
+    ("std of D: expert (solid), policy (dashed)", "std of D", "disc/expert_D_std",
+     "disc/policy_D_std", None),
+    ("share at the cap D*(k): expert (solid), policy (dashed)", "share of batch",
+     "disc/expert_at_cap", "disc/policy_at_cap", (-0.02, 1.02)),
+    ("learned reward: std over a rollout", "std", "disc/reward_std", None, None),
+    ("training episodes: mean length", "env steps", "env/episode_length", None, None),
+    ("training steps the standard task ends on", "share of steps", "env/unhealthy_fraction",
+     None, (-0.02, 1.02)),
+)
+COLUMNS_A_ROW = 3
 # Drawing is slow beside a short run's chunks (docs/decisions.md, "The host loop"): the
 # loop redraws at most this often, and when it stops.
 EVERY_S = 30.0
@@ -72,12 +88,22 @@ def plot(path, out: Path | None = None) -> Path | None:
   wall = columns.get("time/wall_s")
   if wall is not None and not np.isnan(wall).any():  # runs resumed before it counted on
     wall = np.asarray(rundir.cumulative_wall(wall.tolist()))
-  named = list(dict.fromkeys([*labels, *scores, *d_expert, *d_policy]))
-  colour = {label: f"C{i % 10}" for i, label in enumerate(named)}
 
-  panels = 2 + bool(d_expert or d_policy)
-  fig = Figure(figsize=(4.2 * panels, 3.4), layout="constrained")
-  axes = fig.subplots(1, panels, squeeze=False)[0]
+  diagnostics = [(title, ylabel, per_run(columns, solid, labels),
+                  per_run(columns, dashed, labels) if dashed else {}, ylim)
+                 for title, ylabel, solid, dashed, ylim in DIAGNOSTICS]
+  diagnostics = [d for d in diagnostics if d[2] or d[3]]
+  named = list(dict.fromkeys([*labels, *scores, *d_expert, *d_policy,
+                              *(label for d in diagnostics for label in (*d[2], *d[3]))]))
+  colour = {label: f"C{i % 10}" for i, label in enumerate(named)}
+  has_d = bool(d_expert or d_policy)
+  panels = 2 + has_d + len(diagnostics)
+  cols = min(panels, COLUMNS_A_ROW)
+  rows = -(-panels // cols)
+  fig = Figure(figsize=(4.2 * cols, 3.4 * rows), layout="constrained")
+  axes = fig.subplots(rows, cols, squeeze=False).ravel()
+  for ax in axes[panels:]:
+    ax.set_axis_off()
   name = score.split("/")[-1].replace("_", " ") if score else "no evaluation logged"
   marker = "." if len(steps) < 30 else None  # a short run's few points stay visible
   for ax, x, xlabel in ((axes[0], steps, "env steps"), (axes[1], wall, "wall time (s)")):
@@ -86,15 +112,16 @@ def plot(path, out: Path | None = None) -> Path | None:
       ax.plot(x[shown], y[shown], marker=marker, color=colour[label], label=label)
     ax.set(xlabel=xlabel, ylabel=name, title=f"{name} vs {xlabel.split(' (')[0]}")
     ax.grid(alpha=0.3)
-  if panels == 3:
-    ax = axes[2]
-    for label, y in d_expert.items():
-      ax.plot(steps, y, marker=marker, color=colour[label], label=f"{label} expert")
-    for label, y in d_policy.items():
-      ax.plot(steps, y, marker=marker, color=colour[label], linestyle="--",
-              label=f"{label} policy")
-    ax.set(xlabel="env steps", ylabel="mean D", ylim=(-0.02, 1.02),
-           title="D on expert (solid), policy (dashed)")
+  by_steps = ([("D on expert (solid), policy (dashed)", "mean D", d_expert, d_policy,
+                (-0.02, 1.02))] if has_d else []) + diagnostics
+  for ax, (title, ylabel, solid, dashed, ylim) in zip(axes[2:], by_steps):
+    for style, lines in (("-", solid), ("--", dashed)):
+      for label, y in lines.items():
+        shown = ~np.isnan(y)  # a chunk in which no training episode ended: blank
+        ax.plot(steps[shown], y[shown], marker=marker, color=colour[label], linestyle=style)
+    ax.set(xlabel="env steps", ylabel=ylabel, title=title)
+    if ylim:
+      ax.set_ylim(*ylim)
     ax.grid(alpha=0.3)
   if scores and len(scores) <= 12:
     axes[0].legend(fontsize="x-small")

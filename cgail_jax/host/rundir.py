@@ -206,7 +206,7 @@ def check_finite(metrics: dict[str, Any], where: str) -> None:
 
 # Per-step means over a count: over a chunk each is weighted by its count, so steps in which
 # no episode ended (value 0, count 0) do not pull the chunk's mean return down.
-COUNT_WEIGHTED = {"env/episode_return": "env/episodes"}
+COUNT_WEIGHTED = {"env/episode_return": "env/episodes", "env/episode_length": "env/episodes"}
 
 
 def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[str, float]:
@@ -228,15 +228,17 @@ def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[st
 def host_scalars_per_run(metrics: dict[str, Any], labels: Sequence[str],
                          names: Sequence[str]) -> dict[str, float]:
   """``host_scalars`` (each metric's mean over steps and runs), and for each metric in
-  ``names`` that is present one ``name[label]`` column per run: its mean over that run's
-  steps. Metrics' leading axis is the runs, in ``labels``' order; with one run there is
-  nothing to add."""
+  ``names`` that is present one ``name[label]`` column per run: ``host_scalars`` of that
+  run's steps (a ``COUNT_WEIGHTED`` one weighted by its count). Metrics' leading axis is the
+  runs, in ``labels``' order; with one run there is nothing to add."""
   host = jax.device_get(metrics)  # one transfer; host_scalars' own is then a no-op
   out = host_scalars(host)
   if len(labels) > 1:
-    for name in (n for n in names if n in host):
-      per_run = np.asarray(host[name]).reshape(len(labels), -1).mean(axis=1)
-      out.update({f"{name}[{label}]": float(v) for label, v in zip(labels, per_run)})
+    wanted = [n for n in names if n in host]
+    counts = [COUNT_WEIGHTED[n] for n in wanted if COUNT_WEIGHTED.get(n) in host]
+    for i, label in enumerate(labels):
+      run = host_scalars({n: np.asarray(host[n])[i] for n in {*wanted, *counts}})
+      out.update({f"{name}[{label}]": run[name] for name in wanted})
   return out
 
 

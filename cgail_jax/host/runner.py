@@ -37,8 +37,12 @@ from cgail_jax.ppo import PPOConfig, scan_steps
 RUN_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "run.py"
 # Training scalars that metrics.csv (and TensorBoard) also keep per run, "name[k=..,seed=..]",
 # beside their mean over the runs: what each run's discriminator and policy did between two
-# evaluations, so one seed's rise and fall can be read against its D.
-PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/entropy")
+# evaluations, so one seed's rise and fall can be read against its D, and whether it stands,
+# falls or sits at the controller's cap (discriminator.d_cap).
+PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/entropy",
+                   "disc/expert_D_std", "disc/policy_D_std", "disc/expert_at_cap",
+                   "disc/policy_at_cap", "disc/reward_std", "env/episode_length",
+                   "env/unhealthy_fraction")
 
 
 START_KEY = 19_999  # the warm-started policies' evaluation before training; chunk i's: 10_000 + i
@@ -239,7 +243,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
   if cfg.algo in ("gail", "cgail", "airl"):
     check_num_envs(imitation_recipe(cfg).ppo, cfg.num_envs is not None)
   warn_outside_theory(cfg)
-  announce_recipe_from(cfg.env, cfg.recipe_from)
+  announce_recipe_from(cfg.env, cfg.recipe_from, cfg.train_fixed_horizon())
   check_demos(cfg.env, spec, cfg.demos)
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta

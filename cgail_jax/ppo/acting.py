@@ -7,7 +7,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from cgail_jax import networks
+from cgail_jax import envs, networks
 from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo.types import Transition
 
@@ -27,10 +27,13 @@ def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
 
 
 class EpisodeStats(NamedTuple):
-  """Returns of the episodes that ended during an unroll."""
+  """Returns and lengths of the episodes that ended during an unroll, and how many of its
+  steps were in states the standard task ends an episode in."""
 
   return_sum: jnp.ndarray   # float32 [], sum of the finished episodes' returns
   count: jnp.ndarray        # float32 [], how many finished
+  length_sum: jnp.ndarray   # float32 [], sum of the finished episodes' lengths (env steps)
+  unhealthy: jnp.ndarray    # float32 [], steps the standard task would have ended on
 
 
 def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int,
@@ -53,8 +56,11 @@ def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: 
         obs=state.obs, raw_action=raw, action=action, log_prob=log_prob,
         reward=next_state.reward, next_obs=next_state.info["final_obs"],
         termination=done * (1.0 - truncation), truncation=truncation)
-    episode_return = next_state.info["episode_metrics"]["sum_reward"]
-    stats = EpisodeStats(jnp.sum(done * episode_return), jnp.sum(done))
+    episode = next_state.info["episode_metrics"]
+    # at the fixed horizon the wrapper flags a fall (envs.HealthFlag); else a fall ends it
+    unhealthy = next_state.info.get(envs.UNHEALTHY, transition.termination)
+    stats = EpisodeStats(jnp.sum(done * episode["sum_reward"]), jnp.sum(done),
+                         jnp.sum(done * episode["length"]), jnp.sum(unhealthy))
     return next_state, (transition, stats)
 
   env_state, (traj, stats) = jax.lax.scan(step, env_state, jax.random.split(key, length))

@@ -215,13 +215,19 @@ class PPO:
 
 
 def episode_metrics(stats: acting.EpisodeStats, traj: Transition) -> dict:
-  """Training-episode diagnostics from an unroll; ``env/episode_return`` is NaN-free (0
-  when no episode ended; the host loop weights it by ``env/episodes``, see
-  ``runs.COUNT_WEIGHTED``)."""
+  """Training-episode diagnostics from an unroll. ``env/episode_return`` and
+  ``env/episode_length`` (env steps) are NaN-free (0 when no episode ended; the host loop
+  weights them by ``env/episodes``, see ``rundir.COUNT_WEIGHTED``);
+  ``env/unhealthy_fraction``: the share of the rollout's steps in states where the
+  standard task ends an episode (at the fixed horizon the agent lies fallen; at the
+  standard one, the falls themselves)."""
+  count = jnp.maximum(stats.count, 1.0)
   return {
-      "env/episode_return": stats.return_sum / jnp.maximum(stats.count, 1.0),
+      "env/episode_return": stats.return_sum / count,
+      "env/episode_length": stats.length_sum / count,
       "env/episodes": stats.count,
       "env/reward_per_step": jnp.mean(traj.reward),
+      "env/unhealthy_fraction": stats.unhealthy / traj.reward.size,
   }
 
 
