@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# One GPU job: GAIL (k = 0) at the fixed horizon, the recipes' default since fee50e0, where
+# Walker2d's 20-run program ended near 0 (D saturates: 0.999 on expert, 0.001-0.003 on the
+# policy's samples, the reward's std 0.04-0.08). Six programs side by side, 2 seeds each:
+# on Walker2d four variants against saturation (a gradient penalty of weight 1 or 10; the
+# reward standardised by its running statistics, imitation's RunningNorm; the logit reward
+# log D - log(1 - D); the penalty with the standardised reward), the discriminator's
+# learning rate 3e-4 or 1e-4 where a grid has room; on Hopper and Ant their defaults,
+# k = 0 and 10, to tell whether they need re-tuning at all.
+#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT
+set -u
+[ $# -eq 2 ] || { echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT" >&2; exit 2; }
+seconds=$1 out=$2
+mkdir -p "$out" && out=$(cd "$out" && pwd) || exit 2
+cd "$(dirname "$0")/.."
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.14}
+start=$SECONDS
+touch "$out/.start"
+search() {  # task tag k [recipe_search's other flags]
+  local task=$1 tag=$2 k=$3
+  shift 3
+  (timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$task" --tag "$tag" \
+     --k "$k" --seeds 2 --total-steps "$(steps "$task")" --chunks 20 --eval-episodes 32 \
+     --max-seconds "$seconds" "$@" > "$out/search_${task}_$tag.log" 2>&1
+   echo "search $task $tag: exit $? at $((SECONDS - start)) s" >> "$out/job.txt") &
+}
+steps() { python -c 'import sys; from cgail_jax import recipes; print(recipes.IMITATION[sys.argv[1]].total_steps)' "$1"; }
+search walker2d fh_gp 0 --static gradient_penalty=true --grid "grad_penalty=1,10"
+search walker2d fh_norm 0 --static normalize_reward=true --grid "disc_learning_rate=3e-4,1e-4"
+search walker2d fh_logit 0 --static reward=logit --grid "disc_learning_rate=3e-4,1e-4"
+search walker2d fh_gp_norm 0 --static gradient_penalty=true,normalize_reward=true \
+  --grid "grad_penalty=10"
+search hopper fh_default 0,10
+search ant fh_default 0,10
+wait
+find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;
