@@ -6,14 +6,22 @@
 # reward standardised by its running statistics, imitation's RunningNorm; the logit reward
 # log D - log(1 - D); the penalty with the standardised reward), the discriminator's
 # learning rate 3e-4 or 1e-4 where a grid has room; on Hopper and Ant their defaults,
-# k = 0 and 10, to tell whether they need re-tuning at all.
-#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT
+# k = 0 and 10, to tell whether they need re-tuning at all. PLAN 2: the lever plan 1 found
+# (the gradient penalty; side by side, six programs reached 5 of 20 chunks), three
+# programs: Walker2d at weights 0.3, 1 and 3, Hopper at 1 and 10, Ant's default (plan 1's
+# Ant program failed on a bug since mended).
+#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2]
 set -u
-[ $# -eq 2 ] || { echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT" >&2; exit 2; }
-seconds=$1 out=$2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[12]$ ]]; then
+  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2]" >&2
+  exit 2
+fi
+seconds=$1 out=$2 plan=${3:-1}
 mkdir -p "$out" && out=$(cd "$out" && pwd) || exit 2
 cd "$(dirname "$0")/.."
-export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-0.14}
+share=0.14
+[ "$plan" = 2 ] && share=0.28
+export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"
 search() {  # task tag k [recipe_search's other flags]
@@ -25,12 +33,18 @@ search() {  # task tag k [recipe_search's other flags]
    echo "search $task $tag: exit $? at $((SECONDS - start)) s" >> "$out/job.txt") &
 }
 steps() { python -c 'import sys; from cgail_jax import recipes; print(recipes.IMITATION[sys.argv[1]].total_steps)' "$1"; }
-search walker2d fh_gp 0 --static gradient_penalty=true --grid "grad_penalty=1,10"
-search walker2d fh_norm 0 --static normalize_reward=true --grid "disc_learning_rate=3e-4,1e-4"
-search walker2d fh_logit 0 --static reward=logit --grid "disc_learning_rate=3e-4,1e-4"
-search walker2d fh_gp_norm 0 --static gradient_penalty=true,normalize_reward=true \
-  --grid "grad_penalty=10"
-search hopper fh_default 0,10
-search ant fh_default 0,10
+if [ "$plan" = 1 ]; then
+  search walker2d fh_gp 0 --static gradient_penalty=true --grid "grad_penalty=1,10"
+  search walker2d fh_norm 0 --static normalize_reward=true --grid "disc_learning_rate=3e-4,1e-4"
+  search walker2d fh_logit 0 --static reward=logit --grid "disc_learning_rate=3e-4,1e-4"
+  search walker2d fh_gp_norm 0 --static gradient_penalty=true,normalize_reward=true \
+    --grid "grad_penalty=10"
+  search hopper fh_default 0,10
+  search ant fh_default 0,10
+else
+  search walker2d fh_gp2 0 --static gradient_penalty=true --grid "grad_penalty=0.3,1,3"
+  search hopper fh_gp 0 --static gradient_penalty=true --grid "grad_penalty=1,10"
+  search ant fh_default2 0
+fi
 wait
 find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;

@@ -95,6 +95,15 @@ def test_fallen_walker_is_flagged_at_the_fixed_horizon_where_the_standard_task_e
   np.testing.assert_array_equal(unhealthy, [0.0, 1.0])
 
 
+@pytest.mark.parametrize("name", [n for n, s in envs.TASKS.items() if s.terminates])
+def test_every_terminating_task_flags_its_falls_at_the_fixed_horizon(name):
+  # traced, not compiled: the flag's metric exists and has the reward's shape
+  env = envs.make(name, fixed_horizon=True)
+  state = jax.eval_shape(lambda k: env.step(env.reset(k), jnp.zeros(env.action_size)),
+                         jax.random.PRNGKey(0))
+  assert state.info[envs.UNHEALTHY].shape == state.reward.shape == ()
+
+
 def test_fixed_horizon_and_reward_normalization_defaults():
   from cgail_jax.host.config import RunConfig
   assert RunConfig(algo="airl").train_fixed_horizon()

@@ -152,7 +152,7 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
     env = spec.constructor(backend="mjx")
   chosen = solver_lib.resolve(name, settings)
   env.sys = solver_lib.apply(on_local_device(env.sys), chosen)
-  return HealthFlag(env) if fixed else env
+  return HealthFlag(env, HEALTHY_METRIC[name]) if fixed else env
 
 
 def make_eval_and_train(name: str, fixed_horizon: bool):
@@ -188,12 +188,21 @@ def on_local_device(sys):
 UNHEALTHY = "unhealthy"  # info key: 1 where the standard task would have ended the episode
 
 
+# brax's metric of the healthy bonus, per task that terminates
+HEALTHY_METRIC = {"ant": "reward_survive", "hopper": "reward_healthy",
+                  "walker2d": "reward_healthy"}
+
+
 class HealthFlag(Wrapper):
   """A built-in task at the fixed horizon (brax's ``terminate_when_unhealthy=False``) with
   ``info["unhealthy"]``: 1.0 at a step where the standard task would have ended the episode
   (the agent fell), so training can tell standing from lying on the floor. brax pays the
-  healthy bonus only while healthy there, so its ``reward_healthy`` metric is the flag's
+  healthy bonus only while healthy there, so its metric (``HEALTHY_METRIC``) is the flag's
   complement, times the bonus."""
+
+  def __init__(self, env: Env, metric: str):
+    super().__init__(env)
+    self.metric = metric
 
   def reset(self, rng) -> State:
     state = self.env.reset(rng)
@@ -202,7 +211,7 @@ class HealthFlag(Wrapper):
 
   def step(self, state: State, action) -> State:
     state = self.env.step(state, action)
-    state.info[UNHEALTHY] = 1.0 - state.metrics["reward_healthy"] / self.env._healthy_reward
+    state.info[UNHEALTHY] = 1.0 - state.metrics[self.metric] / self.env._healthy_reward
     return state
 
 
