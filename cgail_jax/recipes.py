@@ -117,8 +117,7 @@ class ImitationRecipe:
 def _from_expert(task: str, total_steps: int, num_envs: int = 256,
                  policy_min_std: float | None = None, init_from_bc: int = 0,
                  learning_rate: float | None = None, entropy_cost: float | None = None,
-                 grad_penalty: float = 0.0, fixed_horizon: bool = False,
-                 **ppo_fields) -> ImitationRecipe:
+                 grad_penalty: float = 0.0, **ppo_fields) -> ImitationRecipe:
   """The generator as the expert's PPO at ``num_envs`` (256: an iteration is 20,480 env
   steps, about 490 iterations in 1e7; the expert's 4096 envs give 30, too few for the
   discriminator and policy to meet), no reward scaling (the learned reward has its own), a
@@ -126,8 +125,7 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
   deterministic demos otherwise pull towards 0; ``init_from_bc``: BC steps warm-starting
   the policy; ``learning_rate``, ``entropy_cost``: the generator's (default: the expert's);
   ``grad_penalty``: the weight of a zero-centred gradient penalty on the discriminator
-  (0: not built); ``fixed_horizon``: train on episodes that run to the time limit;
-  ``ppo_fields``: other PPOConfig fields (docs/recipes.md)."""
+  (0: not built); ``ppo_fields``: other PPOConfig fields (docs/recipes.md)."""
   expert = EXPERT[task]
   ppo = dataclasses.replace(expert.config, num_envs=num_envs, **ppo_fields)
   if policy_min_std is not None:
@@ -144,7 +142,7 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
       adversarial=AdversarialConfig(disc_hidden=(256, 256), disc_updates=8,
                                     disc_batch_size=512,
                                     gradient_penalty=grad_penalty > 0),
-      total_steps=total_steps, fixed_horizon=fixed_horizon, init_from_bc=init_from_bc)
+      total_steps=total_steps, init_from_bc=init_from_bc)
 
 
 # Budgets: 1e7 env steps as imitation's benchmark on Hopper; Swimmer 3e6 (where it was
@@ -152,27 +150,25 @@ def _from_expert(task: str, total_steps: int, num_envs: int = 256,
 # 10-minute GPU job. Every policy starts fresh (its parameters and input
 # statistics without the demos; the discriminator alone sees them), as the paper's. The
 # std floor of 0.2 on Hopper, Swimmer and Walker2d; on Ant it made every row worse
-# (docs/recipes.md). Ant, Hopper and Walker2d train at seals' fixed horizon, as the paper's
-# benchmark: where a fall ends the episode, the controller's reward floor -log D*(k) pays
-# for standing still (docs/dynamics.md); HalfCheetah and Swimmer never terminate.
+# (docs/recipes.md).
 IMITATION: dict[str, ImitationRecipe] = {
     "pointmass": _from_expert("pointmass", 400_000, num_envs=64),
     # brax's PPO choices (its expert's) at 2048 envs x 10 steps: from a fresh policy it
     # learned fastest of those searched, in env steps and seconds (docs/recipes.md)
     "ant": _from_expert("ant", 20_000_000, num_envs=2048, unroll_length=10, num_unrolls=1,
-                        fixed_horizon=True, **BRAX_PPO),
+                        **BRAX_PPO),
     # brax's PPO at Ant's 2048 x 10 with a gradient penalty of 10 (JaxIRL's weight) and
     # Ant's entropy cost: without the penalty no arm searched reached the expert
     # (docs/recipes.md)
     "halfcheetah": _from_expert("halfcheetah", 6_144_000, num_envs=2048, unroll_length=10,
                                 num_unrolls=1, entropy_cost=1e-2, grad_penalty=10.0,
                                 **BRAX_PPO),
-    "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2, fixed_horizon=True),
+    "hopper": _from_expert("hopper", 10_000_000, policy_min_std=0.2),
     "swimmer": _from_expert("swimmer", 3_000_000, policy_min_std=0.2),
     # Hopper's std floor at Ant's 2048 envs x 10 steps: from a fresh policy the expert's
     # own scalars held the expert steadiest of those searched (docs/recipes.md)
     "walker2d": _from_expert("walker2d", 11_468_800, num_envs=2048, unroll_length=10,
-                             num_unrolls=1, policy_min_std=0.2, fixed_horizon=True),
+                             num_unrolls=1, policy_min_std=0.2),
 }
 
 WARM_BC_STEPS = 100_000  # BC steps (BC's recipe) that warm-start the policy in WARM_START

@@ -104,18 +104,12 @@ def test_every_terminating_task_flags_its_falls_at_the_fixed_horizon(name):
   assert state.info[envs.UNHEALTHY].shape == state.reward.shape == ()
 
 
-def test_fixed_horizon_and_reward_normalization_defaults():
+def test_fixed_horizon_and_reward_normalization_default_on_for_airl_only():
   from cgail_jax.host.config import RunConfig
   assert RunConfig(algo="airl").train_fixed_horizon()
-  assert not RunConfig(algo="dagger").train_fixed_horizon()
-  # gail and cgail: seals' fixed horizon where a task terminates, as the paper's benchmark
-  for algo in ("gail", "cgail"):
-    for env in ("ant", "hopper", "walker2d"):
-      assert RunConfig(algo=algo, env=env).train_fixed_horizon(), (algo, env)
-      assert not RunConfig(algo=algo, env=env, fixed_horizon=False).train_fixed_horizon()
-    for env in ("halfcheetah", "swimmer", "pointmass"):  # nothing to fix: their recipes stand
-      assert not RunConfig(algo=algo, env=env).train_fixed_horizon(), (algo, env)
-  assert RunConfig(algo="gail", env="swimmer", fixed_horizon=True).train_fixed_horizon()
+  for algo in ("gail", "cgail", "dagger"):
+    assert not RunConfig(algo=algo).train_fixed_horizon()
+  assert RunConfig(algo="gail", fixed_horizon=True).train_fixed_horizon()
   assert not RunConfig(algo="airl", fixed_horizon=False).train_fixed_horizon()
   assert RunConfig(algo="airl").train_normalize_reward()
   assert not RunConfig(algo="cgail").train_normalize_reward()

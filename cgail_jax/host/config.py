@@ -99,9 +99,10 @@ class RunConfig:
   fixed_horizon: Annotated[bool | None, DEFAULT_IN_DOC] = None
   """Train on episodes that always run to the 1000-step limit (Ant, Hopper, Walker2d keep
   stepping after a fall; brax's terminate_when_unhealthy=False), as seals' tasks, the
-  paper's. Evaluation always uses the standard, terminating task. Default: on for airl, and
-  for gail and cgail on Ant, Hopper and Walker2d (their recipes; a task that takes one of
-  theirs too), off for dagger; --fixed-horizon False trains on the terminating task."""
+  paper's. Evaluation always uses the standard, terminating task. Default: on for airl,
+  whose signed reward makes ending an episode early pay on a terminating task, off
+  otherwise: at the recipes tuned on the terminating tasks GAIL's discriminator saturates
+  at the fixed horizon (docs/dynamics.md)."""
   normalize_reward: Annotated[bool | None, DEFAULT_IN_DOC] = None
   """Give PPO the learned reward standardised by its running mean and std (HumanCompatibleAI
   imitation's RunningNorm output layer). Default: on for airl, off otherwise: a centred
