@@ -225,6 +225,21 @@ def test_a_generator_control_record(tmp_path):
     render("groups cols=stays:0.5 hopper.json", tmp_path)
 
 
+def test_a_recipe_search_record_row_by_configuration(tmp_path):
+  (tmp_path / "res").mkdir()
+  (tmp_path / "res" / "s.json").write_text(json.dumps({
+      "static": {"gradient_penalty": True}, "steps": [100, 200, 300], "configs": [
+          {"scalars": {"grad_penalty": 1.0}, "k": 0.0, "final": 0.4142,
+           "final_seeds": [0.401, 0.4274]},
+          {"scalars": {}, "k": 10.0, "final": 0.05, "final_seeds": [0.1, 0.0]}]}))
+  assert rows(render("search in=res\ns.json", tmp_path)) == [
+      ["`res/s.md`", "gradient_penalty=True", "grad_penalty=1", "0", "300 (3)", "0.414",
+       "0.40 0.43"],
+      ["`res/s.md`", "gradient_penalty=True", "recipe", "10", "300 (3)", "0.050", "0.10 0.00"]]
+  with pytest.raises(SummaryError, match="a recipe_search .json, without options"):
+    render("search\nres/s.json | label=x", tmp_path)
+
+
 def test_update_rewrites_only_the_tables_and_a_changed_file_makes_the_document_stale(tmp_path):
   run = make_run(tmp_path / "r")
   doc = tmp_path / "README.md"
