@@ -1,0 +1,27 @@
+"""results/fixed_horizon/ holds what its README says: Walker2d's 20-run command at the fixed
+horizon, at today's Walker2d recipe otherwise, stopped by its time limit after 19 chunks
+(its tables: tests/test_doc_tables.py)."""
+
+import json
+
+from cgail_jax.host import build
+
+from conftest import ROOT
+
+FOLDER = ROOT / "results" / "fixed_horizon"
+
+
+def test_the_run_is_the_20_run_command_at_the_fixed_horizon_on_todays_recipe():
+  config = json.loads((FOLDER / "walker2d" / "config.json").read_text())
+  args = config["args"]
+  assert (args["env"], args["algo"], args["k"], args["seeds"], args["seed"]) == (
+      "walker2d", "cgail", "0,0.1,1,10", 5, 0)
+  assert config["fixed_horizon"] is True and config["recipe"]["fixed_horizon"] is True
+  # the recipe then in force made the fixed horizon Walker2d's default: with it as a flag,
+  # today's recipe is the one the run trained with
+  args = dict(args, fixed_horizon=True)
+  assert build.recipe_changes(build.from_record(args), config["recipe"]) == []
+  done = json.loads((FOLDER / "walker2d" / "eval.json").read_text())
+  # the 548-s limit stopped it after 19 chunks, as its README says; 4 k x 5 seeds
+  assert (done["chunks"], done["chunks_done"], len(done["runs"])) == (20, 19, 20)
+  assert done["device"].startswith("1x NVIDIA H200")
