@@ -158,9 +158,11 @@ def test_a_factory_in_a_file_and_its_fixed_horizon(tmp_path, capsys):
   push = jnp.ones(1)
   standard, train = envs.make_eval_and_train(name, fixed_horizon=True)
   s, t = standard.reset(jax.random.PRNGKey(0)), train.reset(jax.random.PRNGKey(0))
-  dones = []
+  dones, flags = [], []
   for _ in range(4):  # out of the box (|x| > 2) by the third push from x in [-1, 1]
     s, t = standard.step(s, push), train.step(t, push)
     dones.append((float(s.done), float(t.done)))
+    flags.append(float(t.info[envs.UNHEALTHY]))
   assert dones[-1] == (1.0, 0.0) and all(d == 0.0 for _, d in dones)
+  assert flags == [d for d, _ in dones]  # the dropped done, kept as the fall's flag
   np.testing.assert_allclose(t.obs, s.obs)  # the same steps, only done dropped
