@@ -102,6 +102,9 @@ def test_every_terminating_task_flags_its_falls_at_the_fixed_horizon(name):
   state = jax.eval_shape(lambda k: env.step(env.reset(k), jnp.zeros(env.action_size)),
                          jax.random.PRNGKey(0))
   assert state.info[envs.UNHEALTHY].shape == state.reward.shape == ()
+  # typed as the reset's done (not weakly), so a chunk returns the state type it took
+  first = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
+  assert (state.done.dtype, state.done.weak_type) == (first.done.dtype, False)
 
 
 def test_fixed_horizon_and_reward_normalization_default_on_for_airl_only():

@@ -212,7 +212,9 @@ class HealthFlag(Wrapper):
   def step(self, state: State, action) -> State:
     state = self.env.step(state, action)
     state.info[UNHEALTHY] = 1.0 - state.metrics[self.metric] / self.env._healthy_reward
-    return state
+    # brax's done is the Python float 0.0 here: weakly typed, so a chunk's state would come
+    # back typed unlike the one it took, and the chunk program compile a second time
+    return state.replace(done=jax.numpy.zeros_like(state.reward))
 
 
 class FinalObsWrapper(Wrapper):
