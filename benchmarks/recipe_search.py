@@ -173,7 +173,7 @@ def main(args: Args) -> Path:
     seeds = [s for _ in configs for s in range(args.first_seed, args.first_seed + args.seeds)]
     sweep = runner.place_sweep(alg, hparams, seeds, expert_data, 1)
     iters = loop.iterations_per_chunk(args.total_steps, alg.steps_per_step, args.chunks)
-    chunk = runner.chunk_program(alg, iters)
+    chunk = runner.chunk_program(alg, iters, sweep)
     eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
     state, keys = sweep.state, sweep.keys
     # the policies before any training (a warm start's BC score), on a key no chunk uses

@@ -185,3 +185,23 @@ def test_dagger_buffer_keeps_the_demonstrations_over_more_rounds_than_the_recipe
   n = expert.num_transitions
   assert int(state.buffer.size) == n + rounds * alg.steps_per_step
   np.testing.assert_array_equal(np.asarray(state.buffer.obs[:n]), np.asarray(expert.obs))
+
+
+def test_a_chunk_hands_the_state_back_laid_out_and_typed_as_it_took_it():
+  # a state that comes back otherwise makes the next chunk compile the program again
+  import jax
+  from cgail_jax import envs
+  from cgail_jax.data import demos
+  cfg = RunConfig(env="pointmass", algo="cgail", k="0,10", preset="smoke")
+  expert = demos.load("pointmass").replace(meta={})
+  alg = build.build(cfg, envs.make("pointmass"), expert)
+  sweep = runner.place_sweep(alg, [alg.hparams(k) for k in (0.0, 10.0)], [0, 1], expert, 1)
+  chunk = runner.chunk_program(alg, 1, sweep)
+  keys = jax.vmap(jax.random.split)(sweep.keys)[:, 1]
+  state, _ = chunk(sweep.hparams, sweep.state, keys, sweep.expert_data)
+  went_in, came_back = (jax.tree.leaves(jax.tree.map(lambda x: (x.sharding, x.aval), t))
+                        for t in (sweep.state, state))
+  assert went_in == came_back
+  assert chunk._cache_size() == 1
+  chunk(sweep.hparams, state, keys, sweep.expert_data)
+  assert chunk._cache_size() == 1  # the second chunk ran the first one's program

@@ -115,13 +115,22 @@ class Sweep:
   state: Any
 
 
-def chunk_program(alg: Algorithm, iterations: int):
+def chunk_program(alg: Algorithm, iterations: int, placed: "Sweep | None" = None):
   """``iterations`` training steps of every run of a sweep as one jitted program:
-  (hparams, state, keys [runs], expert) -> (state, metrics [runs, iterations])."""
+  (hparams, state, keys [runs], expert) -> (state, metrics [runs, iterations]).
+
+  ``placed``: the sweep whose layout the state keeps, chunk after chunk. Left to itself,
+  XLA may hand the state back laid out otherwise than it went in (on one GPU under jax
+  0.11, replicated where ``place_state`` split it over a mesh of one device), and the next
+  chunk then compiles the whole program again."""
+  layout = {}
+  if placed is not None:
+    layout["out_shardings"] = (jax.tree.map(lambda x: x.sharding, placed.state),
+                               placed.per_run)
   return jax.jit(jax.vmap(
       lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e),
                                     iterations)(h, s, k),
-      in_axes=(0, 0, 0, None)))
+      in_axes=(0, 0, 0, None)), **layout)
 
 
 def eval_program(alg: Algorithm, env, episodes: int,
@@ -279,7 +288,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
                       [s for _, _, s in pairs], expert_data, num_devices)
   hparams, state, keys, expert_data = sweep.hparams, sweep.state, sweep.keys, sweep.expert_data
 
-  chunk = chunk_program(alg, iters)
+  chunk = chunk_program(alg, iters, sweep)
 
   def chunk_fn(state, keys):
     split = jax.vmap(jax.random.split)(keys)
