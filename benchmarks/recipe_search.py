@@ -177,8 +177,8 @@ def main(args: Args) -> Path:
     eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
     state, keys = sweep.state, sweep.keys
     # the policies before any training (a warm start's BC score), on a key no chunk uses
-    start = np.asarray(scores.normalized_score(
-        np.asarray(eval_all(state, jax.random.PRNGKey(19_999))).mean(1)[:len(hparams)], meta))
+    returns = np.asarray(eval_all(state, jax.random.PRNGKey(19_999)).returns)
+    start = np.asarray(scores.normalized_score(returns.mean(1)[:len(hparams)], meta))
     print(f"start: best run {start.max():.2f}, mean {start.mean():.2f}", file=sys.stderr)
     start = start.reshape(len(configs), args.seeds)
     steps, walls, curves, chunk_times = [], [], [], []
@@ -189,7 +189,7 @@ def main(args: Args) -> Path:
       split = jax.vmap(jax.random.split)(keys)
       state, _ = chunk(sweep.hparams, state, split[:, 1], sweep.expert_data)
       keys = split[:, 0]
-      returns = np.asarray(eval_all(state, jax.random.PRNGKey(20_000 + i))).mean(1)
+      returns = np.asarray(eval_all(state, jax.random.PRNGKey(20_000 + i)).returns).mean(1)
       chunk_times.append(time.time() - t0)
       steps.append((i + 1) * iters * alg.steps_per_step)
       walls.append(time.time() - started)

@@ -31,7 +31,7 @@ from cgail_jax.data import demos
 from cgail_jax import generator_control as gc
 from cgail_jax.discriminator import (INPUT_KINDS, REWARDS, Batch, Discriminator,
                                      controlled_loss, gradient_penalty)
-from cgail_jax.normalization import RunningStats
+from cgail_jax.normalization import RunningStats, kept_rows, masked_mean
 from cgail_jax.ppo import PPO, PPOHParams, TrainState, Transition, episode_metrics
 
 
@@ -109,6 +109,17 @@ class AdversarialState:
   replay: Any                         # replay.Replay, or None without one
 
 
+def finite_steps(flat: Transition) -> Transition:
+  """A flat rollout (leaves [N, ...]) whose non-finite steps' rows read as finite steps'
+  (``normalization.kept_rows``): what the discriminator's batches, statistics and replay
+  and the learned reward see, so that none holds a step's placeholders. Every step finite:
+  the same values."""
+  if flat.nonfinite is None:
+    return flat
+  rows = kept_rows(flat.nonfinite < 0.5)
+  return jax.tree.map(lambda x: x[rows], flat)
+
+
 @dataclasses.dataclass(frozen=True)
 class Adversarial:
   """Static parts of an adversarial imitation learner."""
@@ -169,6 +180,7 @@ class Adversarial:
     """``disc_updates`` optimiser steps; returns (state, mean metrics)."""
     cfg = self.config
     discount = hparams.ppo.discount
+    flat = finite_steps(flat)
     source = flat  # where policy batches come from: this rollout, or the replay
     if cfg.replay_size:
       key, k_insert = jax.random.split(key)
@@ -224,9 +236,11 @@ class Adversarial:
     return state, jax.tree.map(jnp.mean, metrics)
 
   def rewards(self, hparams, state: AdversarialState, traj: Transition):
-    """The learned reward for every rollout step, float32 [U, T, B]."""
+    """The learned reward for every rollout step, float32 [U, T, B]; a non-finite step's is a
+    finite step's (``finite_steps``): GAE leaves it out, and the reward's statistics see
+    only finite steps (one of them twice)."""
     shape = traj.reward.shape
-    flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(shape):]), traj)
+    flat = finite_steps(jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(shape):]), traj))
     batch = self._batch(state.ppo, flat.obs, flat.action, flat.next_obs, flat.termination)
     obs_stats, act_stats = self.input_stats(state)
     r = self.disc.reward(state.disc_params, obs_stats, batch, hparams.ppo.discount,
@@ -260,5 +274,6 @@ class Adversarial:
     ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn,
                                             **self._generator_control(hparams, traj))
     metrics = {**ppo_metrics, **disc_metrics, **episode_metrics(stats, traj),
-               "disc/reward_mean": jnp.mean(raw)}
+               "disc/reward_mean": masked_mean(
+                   raw, None if traj.nonfinite is None else traj.nonfinite < 0.5)}
     return state.replace(ppo=ppo_state), metrics

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
 from brax.envs.wrappers import training as brax_training
 
 from cgail_jax import networks
-from cgail_jax.envs import EPISODE_LENGTH
+from cgail_jax.envs import EPISODE_LENGTH, nonfinite
 from cgail_jax.normalization import OBS_CLIP
 from cgail_jax.ppo import acting
 
@@ -55,7 +55,9 @@ def rollout_episodes(env, policy_fn: PolicyFn, key, num_episodes: int,
 
   Returns a dict of arrays: ``obs`` float32 [E, T+1, obs_size], ``action`` [E, T, act],
   ``reward`` [E, T], ``alive`` [E, T] (1 while the episode runs: steps after a
-  termination are padding), ``return`` [E], ``length`` int32 [E], ``terminated`` bool [E].
+  termination are padding), ``return`` [E], ``length`` int32 [E], ``terminated`` bool [E],
+  ``nonfinite`` bool [E] (the episode met a step that was not finite, ``envs.nonfinite``:
+  it ended there, scored as a termination, its last observation the one before).
   Pure and jittable with ``num_episodes`` and ``episode_length`` static.
   """
   benv = batched_episode_env(env, episode_length)
@@ -66,8 +68,10 @@ def rollout_episodes(env, policy_fn: PolicyFn, key, num_episodes: int,
     state, alive = carry
     action = policy_fn(state.obs, step_key)
     nstate = benv.step(state, action)
+    bad = nonfinite.flag(nstate.info)
     out = {"obs": state.obs, "action": action, "reward": nstate.reward * alive,
-           "alive": alive, "next_obs": nstate.obs}
+           "alive": alive, "next_obs": nstate.obs,
+           "nonfinite": jnp.zeros_like(alive) if bad is None else bad * alive}
     terminated = nstate.done * (1.0 - nstate.info["truncation"])
     return (nstate, alive * (1.0 - terminated)), out
 
@@ -80,12 +84,20 @@ def rollout_episodes(env, policy_fn: PolicyFn, key, num_episodes: int,
   return {
       "obs": obs, "action": out["action"], "reward": out["reward"], "alive": out["alive"],
       "return": jnp.sum(out["reward"], axis=1), "length": length,
-      "terminated": alive < 0.5,
+      "terminated": alive < 0.5, "nonfinite": jnp.any(out["nonfinite"] > 0.5, axis=1),
   }
 
 
+class Episodes(NamedTuple):
+  """What ``evaluate`` returns of ``num_episodes`` episodes."""
+
+  returns: jnp.ndarray    # float32 [E]
+  lengths: jnp.ndarray    # int32 [E]
+  nonfinite: jnp.ndarray  # bool [E], ended by a non-finite step (``rollout_episodes``)
+
+
 def evaluate(env, policy_fn: PolicyFn, key, num_episodes: int,
-             episode_length: int = EPISODE_LENGTH):
-  """Returns float32 [num_episodes] and lengths int32 [num_episodes]."""
+             episode_length: int = EPISODE_LENGTH) -> Episodes:
+  """``rollout_episodes``' returns, lengths and non-finite ends, [num_episodes] each."""
   out = rollout_episodes(env, policy_fn, key, num_episodes, episode_length)
-  return out["return"], out["length"]
+  return Episodes(out["return"], out["length"], out["nonfinite"])

@@ -68,7 +68,7 @@ from flax import struct
 from cgail_jax import networks
 from cgail_jax.data import demos
 from cgail_jax.baselines.bc import BC, BCConfig, BCHParams
-from cgail_jax.normalization import RunningStats
+from cgail_jax.normalization import RunningStats, masked_mean
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,7 +176,7 @@ def control_cost(log_pi, log_expert, alpha, lam, max_log_ratio):
 
 
 def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio,
-                 clip_eps=None):
+                 clip_eps=None, weight=None):
   """u2 as a surrogate on one PPO minibatch, to be minimised (module docstring, 2-4, 6).
 
   Args:
@@ -190,6 +190,8 @@ def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio,
       one, mean(max(rho c, clip(rho, 1 - eps, 1 + eps) c)) for the centred cost c, so u2
       moves pi no further from pi_old per iteration than the advantages may. None: the
       unclipped mean(rho c). Both have the same value and gradient at rho = 1.
+    weight: optional bool [N], False for a sample left out of the means (a non-finite
+      step, ``ppo_loss``'s).
 
   Returns:
     (loss, metrics) with metrics keyed ``gen_control/...``.
@@ -197,27 +199,28 @@ def control_loss(log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio,
   log_pi = jax.lax.stop_gradient(log_prob)
   cost = control_cost(log_pi, log_expert, alpha, lam, max_log_ratio)
   cost = jnp.where(alpha != 0, cost, 0.0)
-  centred = jax.lax.stop_gradient(cost - jnp.mean(cost))
+  mean_of = lambda x: masked_mean(x, weight)
+  centred = jax.lax.stop_gradient(cost - mean_of(cost))
   ratio = jnp.exp(log_prob - old_log_prob)
   surrogate = ratio * centred
   if clip_eps is not None:
     surrogate = jnp.maximum(surrogate, jnp.clip(ratio, 1.0 - clip_eps, 1.0 + clip_eps) * centred)
-  loss = jnp.mean(surrogate)
+  loss = mean_of(surrogate)
   log_ratio = log_pi - log_expert
   metrics = {
       "gen_control/loss": loss,
-      "gen_control/cost": jnp.mean(cost),
+      "gen_control/cost": mean_of(cost),
       # on the first epoch, an estimate of KL(pi || E), whether u2 is on or not
-      "gen_control/log_ratio": jnp.mean(log_ratio),
-      "gen_control/clip_fraction": jnp.mean(jnp.abs(log_ratio) > max_log_ratio),
+      "gen_control/log_ratio": mean_of(log_ratio),
+      "gen_control/clip_fraction": mean_of(jnp.abs(log_ratio) > max_log_ratio),
   }
   return loss, metrics
 
 
 def policy_term(alpha, lam, max_log_ratio, clip_eps=None) -> Callable:
   """``control_loss`` with its scalars bound: the ``policy_term`` hook of ``ppo_loss``."""
-  return lambda log_prob, old_log_prob, log_expert: control_loss(
-      log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio, clip_eps)
+  return lambda log_prob, old_log_prob, log_expert, weight=None: control_loss(
+      log_prob, old_log_prob, log_expert, alpha, lam, max_log_ratio, clip_eps, weight)
 
 
 def assumption_4_1_parts(k: float, alpha: float, lam: float, c: float = 1.0) -> dict:

@@ -168,7 +168,7 @@ def test_run_policy_is_the_runs_own(tmp_path):
     policy = render.run_policy(path, k=k)
     assert (policy.task, policy.label, policy.chunk, policy.env_steps) == (
         "pointmass", f"k={k},seed=0", 2, 2 * 2 * 320)
-    returns, _ = evaluation.evaluate(env, policy.policy_fn, jax.random.PRNGKey(10_000 + 1), 4)
+    returns = evaluation.evaluate(env, policy.policy_fn, jax.random.PRNGKey(10_000 + 1), 4)[0]
     assert float(returns.mean()) == pytest.approx(result["return_mean"], rel=1e-4)
   assert results[0]["return_mean"] != results[1]["return_mean"]  # two runs, two policies
 

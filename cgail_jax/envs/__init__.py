@@ -7,7 +7,8 @@ solver settings (see ``solver.py``); ``wrap_for_training`` adds batching, the 10
 limit and automatic reset. Termination (the agent fell) and truncation (the time limit) are
 kept apart: ``state.done`` is either, ``state.info["truncation"]`` marks the time limit, and
 ``state.info["final_obs"]`` holds the observation reached before an automatic reset, which
-the value target bootstraps from on truncation.
+the value target bootstraps from on truncation. Every env ``make`` returns ends an episode
+at a step that is not finite (``nonfinite.py``), and marks it in ``state.info``.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from brax.envs.base import Env, State, Wrapper
 from brax.envs.wrappers import training as brax_training
 from mujoco import mjx
 
+from cgail_jax.envs import nonfinite
 from cgail_jax.envs import solver as solver_lib
 from cgail_jax.envs.probe import PointMass
 from cgail_jax.envs.swimmer import MJXSwimmer
@@ -124,8 +126,8 @@ def mj_model(env):
 
 
 def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
-         fixed_horizon: bool = False) -> Env:
-  """An unbatched MJX env for task ``name``.
+         fixed_horizon: bool = False, guard: bool = True) -> Env:
+  """An unbatched MJX env for task ``name``, behind ``nonfinite.NonFiniteGuard``.
 
   Args:
     name: a task (``task_spec``).
@@ -136,7 +138,15 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
       healthy), so every episode runs to the time limit (a task not built in: its
       termination is ignored, ``external.NoTermination``). The standard task is the default.
       A task not built in keeps its own solver settings whatever ``settings`` says.
+    guard: end an episode at a step that is not finite (``nonfinite.py``), outside the
+      fixed horizon so it ends one of those too; False: the env as it is (a benchmark's
+      baseline).
   """
+  env = _make(name, settings, fixed_horizon)
+  return nonfinite.NonFiniteGuard(env) if guard else env
+
+
+def _make(name: str, settings, fixed_horizon: bool) -> Env:
   spec = task_spec(name)
   if not spec.builtin:
     from cgail_jax.envs import external
@@ -154,12 +164,13 @@ def make(name: str, settings: str | solver_lib.SolverSettings = "tuned",
   return env
 
 
-def make_eval_and_train(name: str, fixed_horizon: bool):
+def make_eval_and_train(name: str, fixed_horizon: bool, guard: bool = True):
   """(the standard task, which evaluation always uses; the task to train on): one env,
-  unless ``fixed_horizon`` asks for a second on a task that ``terminates``."""
-  standard = make(name)
+  unless ``fixed_horizon`` asks for a second on a task that ``terminates``; ``guard`` as
+  ``make``'s."""
+  standard = make(name, guard=guard)
   if fixed_horizon and task_spec(name).terminates:
-    return standard, make(name, fixed_horizon=True)
+    return standard, make(name, fixed_horizon=True, guard=guard)
   return standard, standard
 
 

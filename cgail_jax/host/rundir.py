@@ -27,6 +27,7 @@ import jax
 import numpy as np
 
 from cgail_jax import checkpoint
+from cgail_jax.envs import nonfinite
 from cgail_jax.host import sharding
 
 CONFIG = "config.json"
@@ -207,16 +208,19 @@ def check_finite(metrics: dict[str, Any], where: str) -> None:
 # Per-step means over a count: over a chunk each is weighted by its count, so steps in which
 # no episode ended (value 0, count 0) do not pull the chunk's mean return down.
 COUNT_WEIGHTED = {"env/episode_return": "env/episodes"}
+# Counts, summed over a chunk's steps (and its runs) rather than averaged.
+SUMMED = (nonfinite.METRIC,)
 
 
 def host_scalars(metrics: dict[str, Any], reduce: Callable = np.mean) -> dict[str, float]:
   """Device metrics (any shape) to host floats, reduced over chunk steps (and runs).
 
   A metric of ``COUNT_WEIGHTED`` present with its count is their weighted mean instead,
-  NaN when the count is 0 throughout (no episode ended in the chunk).
+  NaN when the count is 0 throughout (no episode ended in the chunk); one of ``SUMMED``,
+  its sum.
   """
   host = {k: np.asarray(v) for k, v in jax.device_get(metrics).items()}
-  out = {k: float(reduce(v)) for k, v in host.items()}
+  out = {k: float(np.sum(v) if k in SUMMED else reduce(v)) for k, v in host.items()}
   for name, count in COUNT_WEIGHTED.items():
     if name in host and count in host:
       total = float(np.sum(host[count]))

@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from cgail_jax import networks
+from cgail_jax.envs import nonfinite
 from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo.types import Transition
 
@@ -27,10 +28,12 @@ def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
 
 
 class EpisodeStats(NamedTuple):
-  """Returns of the episodes that ended during an unroll."""
+  """Returns of the episodes that ended during an unroll, and the non-finite steps that ended
+  others (not counted as finished)."""
 
   return_sum: jnp.ndarray   # float32 [], sum of the finished episodes' returns
   count: jnp.ndarray        # float32 [], how many finished
+  nonfinite: jnp.ndarray    # float32 [], steps that were not finite (envs.nonfinite)
 
 
 def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int,
@@ -49,12 +52,15 @@ def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: 
     next_state = env.step(state, action)
     truncation = next_state.info["truncation"]
     done = next_state.done
+    bad = nonfinite.flag(next_state.info)
+    ended = done if bad is None else done * (1.0 - bad)  # a non-finite end is no episode's
     transition = Transition(
         obs=state.obs, raw_action=raw, action=action, log_prob=log_prob,
         reward=next_state.reward, next_obs=next_state.info["final_obs"],
-        termination=done * (1.0 - truncation), truncation=truncation)
+        termination=ended * (1.0 - truncation), truncation=truncation, nonfinite=bad)
     episode_return = next_state.info["episode_metrics"]["sum_reward"]
-    stats = EpisodeStats(jnp.sum(done * episode_return), jnp.sum(done))
+    stats = EpisodeStats(jnp.sum(ended * episode_return), jnp.sum(ended),
+                         jnp.zeros(()) if bad is None else jnp.sum(bad))
     return next_state, (transition, stats)
 
   env_state, (traj, stats) = jax.lax.scan(step, env_state, jax.random.split(key, length))

@@ -16,7 +16,8 @@ import jax.numpy as jnp
 import optax
 
 from cgail_jax import networks
-from cgail_jax.normalization import RunningStats
+from cgail_jax.envs import nonfinite
+from cgail_jax.normalization import RunningStats, exact_if_all, masked_mean
 from cgail_jax.ppo import acting, losses
 from cgail_jax.ppo.types import PPOConfig, PPOHParams, TrainState, Transition
 
@@ -119,12 +120,15 @@ class PPO:
         params["value"], obs_stats.normalize(o, self.config.obs_clip))
     swap = lambda x: jnp.swapaxes(x, 0, 1)  # scan over T
     done = jnp.maximum(traj.termination, traj.truncation)
+    keep = None
+    if traj.nonfinite is not None:  # a non-finite step ends its episode, and adds nothing
+      done, keep = jnp.maximum(done, traj.nonfinite), swap(traj.nonfinite < 0.5)
     mask = swap(1.0 - traj.truncation) if self.config.truncation == "mask" else None
     args = (swap(rewards * hparams.reward_scale), swap(value(traj.obs)),
             swap(value(traj.next_obs)), swap(traj.termination), swap(done))
-    adv, targets = losses.gae(*args, hparams.discount, hparams.gae_lambda, mask)
+    adv, targets = losses.gae(*args, hparams.discount, hparams.gae_lambda, mask, keep)
     if self.config.advantage_estimator == "lookahead":
-      adv = losses.lookahead_advantages(*args, targets, hparams.discount, mask)
+      adv = losses.lookahead_advantages(*args, targets, hparams.discount, mask, keep)
     return swap(adv), swap(targets)
 
   def learn(self, hparams: PPOHParams, state: TrainState, traj: Transition, rewards, key,
@@ -133,15 +137,22 @@ class PPO:
 
     ``policy_term`` and ``term_data`` (leaves [U, T, B, ...], shuffled with the rollout)
     go to ``ppo_loss``; None, the default, trains PPO as it was.
+    A non-finite step (``traj.nonfinite``) is left out of every mean of the loss; its
+    observation, from which the step went non-finite, is a finite one the policy acted on
+    and goes into the statistics as any other (the placeholders are its reward and
+    ``next_obs``).
     Returns (state, metrics averaged over all updates).
     """
     cfg = self.config
+    finite = None if traj.nonfinite is None else traj.nonfinite < 0.5  # bool [U, T, B]
     obs_stats = (state.obs_stats.update(traj.obs) if cfg.normalize_observations
                  else state.obs_stats)
     fixed = {"obs": obs_stats.normalize(traj.obs, cfg.obs_clip), "raw_action": traj.raw_action,
              "old_log_prob": traj.log_prob}
     if term_data is not None:
       fixed["term_data"] = term_data
+    if finite is not None:
+      fixed["weight"] = finite
 
     def with_advantages(params):
       adv, targets = self.advantages(params, obs_stats, traj, rewards, hparams)
@@ -166,8 +177,14 @@ class PPO:
         batch = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]),
                              dict(batch, advantages=adv, targets=targets))
       if cfg.normalize_advantages:
-        a = batch["advantages"]
-        batch = dict(batch, advantages=(a - a.mean()) / (a.std() + 1e-8))
+        a, w = batch["advantages"], batch.get("weight")
+        normalized = (a - a.mean()) / (a.std() + 1e-8)
+        if w is not None:
+          masked = (a - a.mean(where=w)) / (a.std(where=w) + 1e-8)
+          # 0 where the minibatch keeps no step (its mean is then 0 / 0)
+          masked = jnp.where(w, masked, 0.0)
+          normalized = exact_if_all(w, normalized, masked)
+        batch = dict(batch, advantages=normalized)
       grads, metrics = jax.grad(losses.ppo_loss, has_aux=True)(
           params, self.actor_critic, hparams=hparams, policy_term=policy_term, **batch)
       grads = dict(grads, policy=jax.tree.map(lambda g: jnp.where(policy_on, g, 0.0),
@@ -217,11 +234,14 @@ class PPO:
 def episode_metrics(stats: acting.EpisodeStats, traj: Transition) -> dict:
   """Training-episode diagnostics from an unroll; ``env/episode_return`` is NaN-free (0
   when no episode ended; the host loop weights it by ``env/episodes``, see
-  ``runs.COUNT_WEIGHTED``)."""
+  ``runs.COUNT_WEIGHTED``); the non-finite steps' count (summed over a chunk,
+  ``rundir.SUMMED``) and nothing else of theirs."""
+  finite = None if traj.nonfinite is None else traj.nonfinite < 0.5
   return {
       "env/episode_return": stats.return_sum / jnp.maximum(stats.count, 1.0),
       "env/episodes": stats.count,
-      "env/reward_per_step": jnp.mean(traj.reward),
+      nonfinite.METRIC: stats.nonfinite,
+      "env/reward_per_step": masked_mean(traj.reward, finite),
   }
 
 

@@ -148,6 +148,9 @@ class Transition(NamedTuple):
   next_obs: jnp.ndarray     # float32 [..., obs_size], before any automatic reset
   termination: jnp.ndarray  # float32 [...], 1 where the episode ended by failure
   truncation: jnp.ndarray   # float32 [...], 1 where it ended by the time limit
+  # float32 [...], 1 where the step was not finite (envs.nonfinite): its reward and next_obs
+  # are placeholders, masked out of the losses and statistics; None: every step is finite
+  nonfinite: jnp.ndarray | None = None
 
 
 @struct.dataclass
