@@ -137,7 +137,8 @@ class RunConfig:
   max_seconds: float | None = None
   """Stop after the chunk that passes this wall time, counted from the run's start (set-up,
   compilation and evaluations included), or before one that would (timed by the fastest
-  chunk so far); --resume continues."""
+  chunk so far, with the final evaluation after the loop timed by the longest one so far);
+  --resume continues."""
   force: bool = False
   """Replace an existing --out directory."""
 

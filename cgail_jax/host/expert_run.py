@@ -18,6 +18,7 @@ import jax
 import numpy as np
 
 from cgail_jax import envs, evaluation, recipes
+from cgail_jax.envs import nonfinite
 from cgail_jax.data import experts
 from cgail_jax.host import build as build_lib
 from cgail_jax.host import cli, interrupts, loop, rundir, runner
@@ -80,7 +81,8 @@ class Args:
   max_seconds: float | None = None
   """Stop after the chunk that passes this wall time, counted from the run's start (set-up,
   compilation and evaluations included), or before one that would (timed by the fastest
-  chunk so far); --resume continues."""
+  chunk so far, with the final evaluation after the loop timed by the longest one so far);
+  --resume continues."""
   force: bool = False
   """Replace an existing --out run directory or --save-expert directory."""
   keep: str = "best"
@@ -182,22 +184,29 @@ def main(args: Args) -> None:
     return state, key, metrics
 
   @jax.jit
-  def eval_returns(policy_params, obs_stats, key):
+  def eval_episodes(policy_params, obs_stats, key):
     policy = evaluation.gaussian_policy_fn(ppo.actor_critic, policy_params, obs_stats,
                                            obs_clip=config.obs_clip)  # as it trained
-    return evaluation.evaluate(raw_env, policy, key, args.eval_episodes,
-                               spec.episode_length)[0]
+    out = evaluation.evaluate(raw_env, policy, key, args.eval_episodes, spec.episode_length)
+    return out.returns, jax.numpy.sum(out.nonfinite)
+
+  eval_time = loop.Longest()  # the final evaluation, after the loop, may take as long
+
+  def eval_returns(policy_params, obs_stats, key):
+    """Returns float32 [episodes] and how many met a non-finite step, on the host."""
+    returns, bad = eval_time(lambda: jax.device_get(eval_episodes(policy_params, obs_stats,
+                                                                  key)))
+    return np.asarray(returns), int(bad)
 
   chunk_steps = iters * config.steps_per_iteration
   kept = {}  # "last" and "best": host copies of a chunk's policy, as dicts (see _candidate)
 
   def evaluate(state, chunk_index):
-    returns = np.asarray(eval_returns(state.params["policy"], state.obs_stats,
-                                      jax.random.PRNGKey(10_000 + chunk_index)))
+    returns, _ = eval_returns(state.params["policy"], state.obs_stats,
+                              jax.random.PRNGKey(10_000 + chunk_index))
     row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
     kept["last"] = _candidate(state, chunk_index + 1, chunk_steps, row)
-    if "best" not in kept or row["eval/return_mean"] > kept["best"]["chunk_eval"]:
-      kept["best"] = kept["last"]
+    kept["best"] = better(kept.get("best"), kept["last"])
     return row
 
   key = jax.random.PRNGKey(args.seed)
@@ -209,7 +218,7 @@ def main(args: Args) -> None:
         run, chunk_fn, state, key, resume_command, num_chunks=args.chunks,
         env_steps_per_chunk=chunk_steps, evaluate=evaluate,
         max_seconds=args.max_seconds, started=began, desc=f"expert {args.env}",
-        postfix_key="eval/return_mean")
+        postfix_key="eval/return_mean", task=args.env, reserve=lambda: eval_time.seconds)
   except rundir.TrainingDiverged as e:
     if not kept:
       raise
@@ -217,16 +226,20 @@ def main(args: Args) -> None:
     done = kept["last"]["chunk"]
 
   if not kept:  # nothing ran (a resume of a finished run): the restored state
-    kept[args.keep] = _candidate(state, done, chunk_steps, {"eval/return_mean": math.nan})
+    kept[args.keep] = _candidate(state, done, chunk_steps, {"eval/return_mean": None})
+  if kept.get(args.keep) is None:  # every chunk's evaluation was NaN or inf
+    raise rundir.RunError(f"{run.path}: no chunk's evaluation was finite, so --keep best "
+                          "has none to keep; no expert written (try --keep last)")
   chosen = kept[args.keep]
-  returns = np.asarray(eval_returns(chosen["policy"], chosen["obs_stats"],
-                                    jax.random.PRNGKey(20_000)))  # fresh episodes
+  returns, bad = eval_returns(chosen["policy"], chosen["obs_stats"],
+                              jax.random.PRNGKey(20_000))  # fresh episodes
   history = rundir.read_metrics(run.path)
   info = {"env_steps": chosen["env_steps"], "chunks": done, "keep": args.keep,
           "selected_chunk": chosen["chunk"], "selected_chunk_eval": chosen["chunk_eval"],
           "solver": args.solver, "solver_settings": _settings_dict(args.env, args.solver),
-          "eval_return_mean": float(returns.mean()), "eval_return_std": float(returns.std()),
-          "eval_episodes": args.eval_episodes,
+          "eval_return_mean": _finite(returns.mean()), "eval_return_std": _finite(returns.std()),
+          "eval_episodes": args.eval_episodes, "eval_nonfinite_episodes": bad,
+          "nonfinite_resets": int(sum(history.get(nonfinite.METRIC, []))),
           "plateau": rundir.plateaued(history.get("eval/return_mean", []), 0.05),
           "commit": commit, "device": cli.device_description(),
           "command": " ".join(sys.argv)}
@@ -239,7 +252,7 @@ def main(args: Args) -> None:
     if args.save_expert.exists():
       shutil.rmtree(args.save_expert)
     shutil.copytree(run.path / "expert", args.save_expert)
-  print(f"{args.env}: return {info['eval_return_mean']:.1f} +- {info['eval_return_std']:.1f}"
+  print(f"{args.env}: return {returns.mean():.1f} +- {returns.std():.1f}"
         f" ({args.keep} chunk {chosen['chunk']} of {done}, {info['env_steps']:.3g} steps);"
         f" run in {run.path}")
   if diverged is not None:
@@ -252,8 +265,23 @@ ADVANTAGES = ("iteration", "epoch", "minibatch")
 
 
 def _candidate(state, chunk: int, chunk_steps: int, row: dict) -> dict:
-  """A chunk's policy and normaliser on the host (small: kept for every chunk in turn)."""
+  """A chunk's policy and normaliser on the host (small: kept for every chunk in turn);
+  ``chunk_eval`` None where its evaluation is not finite (or there was none)."""
   return {"chunk": chunk, "env_steps": float(chunk * chunk_steps),
-          "chunk_eval": row["eval/return_mean"],
+          "chunk_eval": _finite(row["eval/return_mean"]),
           "policy": jax.device_get(state.params["policy"]),
           "obs_stats": jax.device_get(state.obs_stats)}
+
+
+def _finite(x) -> float | None:
+  """``x`` as a float, None where it is NaN or inf (or None): expert.json holds no NaN."""
+  return float(x) if x is not None and math.isfinite(x) else None
+
+
+def better(best: dict | None, candidate: dict) -> dict | None:
+  """The ``--keep best`` choice after ``candidate``'s evaluation: it, where its score is
+  finite and above ``best``'s (or there is no ``best``); else ``best``, which is None while
+  no chunk has scored a finite return."""
+  if candidate["chunk_eval"] is None:
+    return best
+  return candidate if best is None or candidate["chunk_eval"] > best["chunk_eval"] else best

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 import time
 from typing import Any, Callable, Sequence
 
@@ -11,6 +12,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
+from cgail_jax.envs import nonfinite
 from cgail_jax.host import curves, interrupts, rundir, sharding
 
 # chunk_fn(state, key) -> (state, key, metrics): jitted, one lax.scan of training steps.
@@ -36,7 +38,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
                summarize: Callable[[dict], dict] = rundir.host_scalars,
                max_seconds: float | None = None, desc: str = "train",
                postfix_key: str | None = None, resume_command: Sequence[str] = (),
-               started: float | None = None):
+               started: float | None = None, task: str | None = None,
+               reserve: Callable[[], float] | None = None):
   """Runs chunks ``start_chunk .. num_chunks - 1`` and returns (state, key, chunks_done).
 
   After each chunk: non-finite metrics stop the run (``TrainingDiverged``, naming the
@@ -46,7 +49,12 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   ``curves.EVERY_S`` seconds and when the loop ends. ``max_seconds`` stops after the chunk
   that passes it, or sooner: after a chunk when the next one, timed as the fastest so far
   (evaluation and saving included), would end past it. At least one chunk runs; the
-  checkpoint lets ``--resume`` continue.
+  checkpoint lets ``--resume`` continue. ``reserve()``: the seconds the caller's work after
+  the loop will take (a final evaluation), kept free of chunks, so that the process ends
+  within ``max_seconds`` and one chunk.
+
+  A chunk whose env steps were not all finite (``nonfinite.METRIC``, summed over it) prints
+  one warning line naming ``task``, and the run's count goes on the progress bar.
 
   ``time/wall_s`` counts on from the run's previous sessions (the last value of its
   metrics.csv, ``rundir.cumulative_wall``) when ``start_chunk`` > 0, so the column is the
@@ -64,8 +72,10 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   if start_chunk > 0:
     rundir.drop_rows_after(run.path, start_chunk * env_steps_per_chunk)
   logger = rundir.MetricsLogger(run)
-  previous = rundir.read_metrics(run.path).get("time/wall_s", []) if start_chunk > 0 else []
-  wall_offset = (rundir.cumulative_wall(previous) or [0.0])[-1]
+  history = rundir.read_metrics(run.path) if start_chunk > 0 else {}
+  wall_offset = (rundir.cumulative_wall(history.get("time/wall_s", [])) or [0.0])[-1]
+  nonfinite_total = sum(history.get(nonfinite.METRIC, []))  # the run's, all sessions
+  shown = {}  # the progress bar's postfix
   interrupts.watch(run.path, resume_command, start_chunk)
   start = time.time()
   budget_from = start if started is None else started
@@ -96,7 +106,15 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
         done = chunk + 1
         bar.update(1)
         if postfix_key and isinstance(row.get(postfix_key), float):  # blank: not evaluated
-          bar.set_postfix({postfix_key.split("/")[-1]: f"{row[postfix_key]:.4g}"})
+          shown[postfix_key.split("/")[-1]] = f"{row[postfix_key]:.4g}"
+        if row.get(nonfinite.METRIC):
+          nonfinite_total += row[nonfinite.METRIC]
+          shown["nonfinite"] = f"{nonfinite_total:.0f}"
+          if sharding.is_main():
+            bar.write(nonfinite_warning(task or desc, row[nonfinite.METRIC], chunk + 1,
+                                        env_steps, nonfinite_total), file=sys.stderr)
+        if shown:
+          bar.set_postfix(shown)
         took = time.time() - chunk_start
         if chunk == start_chunk and done < num_chunks and sharding.is_main():
           bar.write(estimate(took, compiling.seconds, num_chunks - done))
@@ -106,9 +124,12 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
         if signum:  # process 0's signal stops every process after the same chunk
           interrupts.request(signum)
           break
+        after = 0.0 if reserve is None else reserve()
         if max_seconds is not None and done < num_chunks and sharding.broadcast(
-            np.int32(elapsed + fastest > max_seconds)):
-          reached = "reached" if elapsed > max_seconds else "would be passed by the next chunk"
+            np.int32(elapsed + fastest + after > max_seconds)):
+          reached = ("reached" if elapsed > max_seconds else
+                     "would be passed by the next chunk" + (
+                         f" and the {_duration(after)} after the loop" if after else ""))
           if sharding.is_main():
             bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} {reached}")
           break
@@ -118,6 +139,14 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
     if done > drawn:  # the chunks since the last drawing, however the loop ended
       curves.update(run.path)
   return state, key, done
+
+
+def nonfinite_warning(task: str, count: float, chunk: int, env_steps: int,
+                      total: float) -> str:
+  """The line after a chunk in which ``count`` env steps were not finite."""
+  return (f"warning: {task}: {count:.0f} env steps of chunk {chunk} (to env step {env_steps}) "
+          f"were not finite (NaN or inf); each ended its episode and reset its env, and is "
+          f"left out of training ({total:.0f} in this run)")
 
 
 def estimate(chunk_s: float, compile_s: float, chunks_left: int) -> str:
@@ -135,6 +164,21 @@ def _duration(seconds: float) -> str:
   if seconds < 90 * 60:
     return f"{seconds / 60:.0f} min"
   return f"{seconds / 3600:.1f} h"
+
+
+class Longest:
+  """The longest time of the calls it makes, their compilation left out: of an evaluation,
+  what the same evaluation after the loop will take (``train_loop``'s ``reserve``)."""
+
+  def __init__(self):
+    self.seconds = 0.0
+
+  def __call__(self, fn: Callable[[], Any]):
+    start = time.time()
+    with CompileClock() as compiling:
+      out = fn()
+    self.seconds = max(self.seconds, time.time() - start - compiling.seconds)
+    return out
 
 
 # JAX's compilation steps (tracing, lowering, XLA), each reported once per program compiled.

@@ -25,6 +25,7 @@ import numpy as np
 
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
+from cgail_jax.envs import nonfinite
 from cgail_jax.host import cli, interrupts, loop, rundir, sharding
 from cgail_jax.host.build import (Algorithm, announce_recipe_from, build, check_demos,
                                   config_record, from_record, imitation_recipe,
@@ -122,11 +123,10 @@ def chunk_program(alg: Algorithm, iterations: int):
 
 def eval_program(alg: Algorithm, env, episodes: int,
                  episode_length: int = envs.EPISODE_LENGTH):
-  """Deterministic evaluation of every run of a sweep, jitted: (state, key) -> returns
-  float32 [runs, episodes] on the standard task ``env``."""
+  """Deterministic evaluation of every run of a sweep, jitted: (state, key) ->
+  ``evaluation.Episodes`` [runs, episodes] on the standard task ``env``."""
   return jax.jit(jax.vmap(
-      lambda s, k: evaluation.evaluate(env, alg.policy_fn(s), k, episodes,
-                                       episode_length)[0],
+      lambda s, k: evaluation.evaluate(env, alg.policy_fn(s), k, episodes, episode_length),
       in_axes=(0, None)))
 
 
@@ -283,12 +283,15 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     return state, split[:, 0], jax.tree.map(lambda x: x[:len(pairs)], metrics)
 
   eval_all = eval_program(alg, raw_env, cfg.eval_episodes, spec.episode_length)
+  eval_time = loop.Longest()  # an evaluation after the loop may take as long
 
   def scored(state, key):
-    """Every run's episode returns, their means and normalised scores, padding dropped."""
-    returns = sharding.to_host(eval_all(state, jax.random.PRNGKey(key)))[:len(pairs)]
+    """Every run's episode returns, their means and normalised scores, and how many of its
+    episodes met a non-finite step, padding dropped."""
+    out = eval_time(lambda: sharding.to_host(eval_all(state, jax.random.PRNGKey(key))))
+    returns, bad = out.returns[:len(pairs)], out.nonfinite[:len(pairs)].sum(axis=1)
     means = returns.mean(axis=1)
-    return returns, means, np.asarray(scores.normalized_score(means, meta))
+    return returns, means, np.asarray(scores.normalized_score(means, meta)), bad
 
   at = loop.evaluation_chunks(cfg.chunks, cfg.eval_points)
   names = ["eval/return", "eval/normalized_score",
@@ -299,17 +302,22 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     evaluate.seen = chunk_index
     if not (always or chunk_index in at):
       return dict.fromkeys(names, "")
-    returns, means, norm = scored(state, 10_000 + chunk_index)
+    returns, means, norm, bad = scored(state, 10_000 + chunk_index)
     row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}
     for label, m, n in zip(labels, means, norm):
       row[f"eval/return[{label}]"] = float(m)
       row[f"eval/normalized_score[{label}]"] = float(n)
-    evaluate.last = (returns, norm)
+    evaluate.last = (returns, norm, bad)
     return row
 
   warm = cfg.algo in ("gail", "cgail", "airl") and imitation_recipe(cfg).init_from_bc
   if resume is None and warm:
-    warm_start_record(run_dir, *scored(state, START_KEY)[1:], labels, cfg.eval_episodes)
+    warm_start_record(run_dir, *scored(state, START_KEY)[1:3], labels, cfg.eval_episodes)
+  # Stopped early after a chunk --eval-points leaves out, a run is evaluated after the loop,
+  # which then keeps that evaluation's time free (timed now, if nothing has timed one).
+  after_loop = len(at) < cfg.chunks
+  if cfg.max_seconds is not None and after_loop and not eval_time.seconds:
+    scored(state, START_KEY)
 
   started = time.time()
   state, keys, done = train_chunks(
@@ -318,20 +326,24 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
                           sharding.put(tree["key"], sweep.per_run)),
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
       started=began, desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
-      summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS))
+      summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS),
+      task=cfg.env, reserve=lambda: eval_time.seconds if after_loop else 0.0)
   seen = getattr(evaluate, "seen", None)  # the last chunk this session ran
   if seen is not None and seen not in at:
     # stopped early after a chunk --eval-points left out: evaluate it, fill its row
     rundir.fill_last_row(run_dir.path, evaluate(state, seen, always=True))
   if not hasattr(evaluate, "last"):
     evaluate(state, done, always=True)
-  returns, norm = evaluate.last
+  returns, norm, bad = evaluate.last
   results = [{"k": k, **({"alpha": a} if with_alpha else {}), "seed": s,
               "return_mean": float(r.mean()), "return_std": float(r.std()),
-              "normalized_score": float(n)} for (k, a, s), r, n in zip(pairs, returns, norm)]
+              "normalized_score": float(n), "nonfinite_episodes": int(b)}
+             for (k, a, s), r, n, b in zip(pairs, returns, norm, bad)]
+  history = rundir.read_metrics(run_dir.path)
   run_dir.write_json("eval.json", {
       "task": cfg.env, "algo": cfg.algo, "chunks_done": done, "chunks": cfg.chunks,
       "steps_per_run": done * steps_per_chunk, "eval_episodes": cfg.eval_episodes,
+      "nonfinite_resets": int(sum(history.get(nonfinite.METRIC, []))),
       "wall_s_this_session": time.time() - started, "device": cli.device_description(),
       **made_by, "runs": results})
   if not sharding.is_main():
