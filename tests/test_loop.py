@@ -1,11 +1,13 @@
-"""The shared host loop: its time limit (it stops before a chunk that would overrun) and its
-wall clock, which a resumed run continues."""
+"""The shared host loop: its time limit (it stops before a chunk that would overrun, keeping
+the work after it in the limit too), its warning after a chunk whose env steps were not all
+finite, and its wall clock, which a resumed run continues."""
 
 import types
 
 import jax.numpy as jnp
 import pytest
 
+from cgail_jax.envs import nonfinite
 from cgail_jax.host import loop, rundir
 
 
@@ -44,6 +46,40 @@ def test_stops_when_the_next_chunk_would_pass_max_seconds(tmp_path, monkeypatch,
                                    env_steps_per_chunk=1, max_seconds=max_seconds,
                                    started=started)
   assert done == chunks_done and int(state) == chunks_done
+
+
+@pytest.mark.parametrize("reserve, chunks_done", [(0.0, 4), (12.0, 3), (40.0, 1)])
+def test_the_work_after_the_loop_is_kept_free_of_chunks(tmp_path, monkeypatch, reserve,
+                                                        chunks_done):
+  # 10 s chunks and 45 s: four chunks, a fifth would end at 50; with 12 s of work after the
+  # loop (a final evaluation) three, so the process ends at 42; at least one, as ever
+  clock = Clock()
+  monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=clock.time))
+
+  def chunk_fn(state, key):
+    clock.now += 10
+    return state + 1, key, {"loss": jnp.asarray(0.0)}
+
+  run = rundir.RunDir.create(tmp_path / "run", {})
+  _, _, done = loop.train_loop(run, chunk_fn, jnp.asarray(0), jnp.asarray(0), start_chunk=0,
+                               num_chunks=5, env_steps_per_chunk=1, max_seconds=45.0,
+                               reserve=lambda: reserve)
+  assert done == chunks_done
+
+
+def test_a_chunk_with_nonfinite_env_steps_warns_once_naming_the_task(tmp_path, capsys):
+  counts = iter([0.0, 3.0, 0.0, 2.0])
+
+  def chunk_fn(state, key):
+    return state + 1, key, {nonfinite.METRIC: jnp.asarray([next(counts), 0.0])}
+
+  run = rundir.RunDir.create(tmp_path / "run", {})
+  loop.train_loop(run, chunk_fn, jnp.asarray(0), jnp.asarray(0), start_chunk=0, num_chunks=4,
+                  env_steps_per_chunk=10, task="my_env:make")
+  warnings = [line for line in capsys.readouterr().err.splitlines() if "warning" in line]
+  assert warnings == [loop.nonfinite_warning("my_env:make", 3, 2, 20, 3),
+                      loop.nonfinite_warning("my_env:make", 2, 4, 40, 5)]
+  assert rundir.read_metrics(run.path)[nonfinite.METRIC] == [0, 3, 0, 2]  # summed, per chunk
 
 
 def test_wall_clock_counts_on_after_resume_but_the_budget_is_per_session(tmp_path,
