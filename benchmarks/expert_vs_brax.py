@@ -207,7 +207,7 @@ def evaluate_policy(policy_fn, env, episodes: int, seed: int) -> dict:
   starts of key 30_000 + ``seed``: the same episodes for every policy."""
   fn = jax.jit(lambda key: evaluation.evaluate(env, policy_fn, key, episodes))
   start = time.perf_counter()
-  returns, lengths = jax.block_until_ready(fn(jax.random.PRNGKey(30_000 + seed)))
+  returns, lengths, _ = jax.block_until_ready(fn(jax.random.PRNGKey(30_000 + seed)))
   returns, lengths = np.asarray(returns), np.asarray(lengths)
   return {"mean": float(returns.mean()), "std": float(returns.std()),
           "mean_length": float(lengths.mean()), "episodes": episodes,

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 from typing import Any, Callable
@@ -247,6 +248,20 @@ def announce_recipe_from(task: str, override: str | None = None) -> None:
   if not envs.task_spec(task).builtin and jax.process_index() == 0:
     base, why = envs.recipe_origin(task, override)
     print(f"{task}: not a built-in task; its recipes are {base}'s ({why})", file=sys.stderr)
+
+
+def check_num_envs(config: PPOConfig, from_flag: bool) -> None:
+  """PPO splits its num_unrolls x num_envs rollouts into equal minibatches: a ValueError
+  naming the nearest --num-envs values that do (``PPOConfig.validate`` in PPO's terms)."""
+  n, m = config.num_envs, config.num_minibatches
+  multiple = m // math.gcd(m, config.num_unrolls)
+  if n < 1 or n % multiple == 0:
+    return
+  below, above = n // multiple * multiple, (n // multiple + 1) * multiple
+  nearest = " or ".join(str(v) for v in (below, above) if v >= 1)
+  what = f"--num-envs {n}" if from_flag else f"the recipe's num_envs {n}"
+  raise ValueError(f"{what} does not split into {m} PPO minibatches of whole rollouts "
+                   f"(num_envs must be a multiple of {multiple}): try --num-envs {nearest}")
 
 
 def check_demos(task: str, spec: envs.TaskSpec, path) -> None:

@@ -109,7 +109,7 @@ def build(args: Args):
     config = dataclasses.replace(
         config, advantages_per_epoch=args.advantages == "epoch",
         advantages_per_minibatch=args.advantages == "minibatch")
-  runner.check_num_envs(config, args.num_envs is not None)
+  build_lib.check_num_envs(config, args.num_envs is not None)
   config.validate()
   overrides = {k: getattr(args, k) for k in
                ("learning_rate", "entropy_cost", "discount", "reward_scale")

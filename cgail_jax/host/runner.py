@@ -13,7 +13,6 @@ computation as the solo run with that k and seed. alpha (the generator's control
 from __future__ import annotations
 
 import dataclasses
-import math
 import sys
 import time
 from pathlib import Path
@@ -28,12 +27,13 @@ from cgail_jax.data import demos, scores
 from cgail_jax.envs import nonfinite
 from cgail_jax.host import cli, interrupts, loop, rundir, sharding
 from cgail_jax.host.build import (Algorithm, announce_recipe_from, build, check_demos,
-                                  config_record, from_record, imitation_recipe,
-                                  matmul_precision, ppo_setup, recipe_changes,
-                                  recipe_from_record, recipe_record, run_hashes)
+                                  check_num_envs, config_record, from_record,
+                                  imitation_recipe, matmul_precision, ppo_setup,
+                                  recipe_changes, recipe_from_record, recipe_record,
+                                  run_hashes)
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
-from cgail_jax.ppo import PPOConfig, scan_steps
+from cgail_jax.ppo import scan_steps
 
 RUN_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "run.py"
 # Training scalars that metrics.csv (and TensorBoard) also keep per run, "name[k=..,seed=..]",
@@ -180,20 +180,6 @@ def train_chunks(run_dir: rundir.RunDir, chunk_fn: loop.ChunkFn, state, key,
     state, key = place(tree)
   return loop.train_loop(run_dir, chunk_fn, state, key, start_chunk=start,
                          num_chunks=num_chunks, resume_command=resume_command, **loop_args)
-
-
-def check_num_envs(config: PPOConfig, from_flag: bool) -> None:
-  """PPO splits its num_unrolls x num_envs rollouts into equal minibatches: a ValueError
-  naming the nearest --num-envs values that do (``PPOConfig.validate`` in PPO's terms)."""
-  n, m = config.num_envs, config.num_minibatches
-  multiple = m // math.gcd(m, config.num_unrolls)
-  if n < 1 or n % multiple == 0:
-    return
-  below, above = n // multiple * multiple, (n // multiple + 1) * multiple
-  nearest = " or ".join(str(v) for v in (below, above) if v >= 1)
-  what = f"--num-envs {n}" if from_flag else f"the recipe's num_envs {n}"
-  raise ValueError(f"{what} does not split into {m} PPO minibatches of whole rollouts "
-                   f"(num_envs must be a multiple of {multiple}): try --num-envs {nearest}")
 
 
 def run(cfg: RunConfig) -> Path:
