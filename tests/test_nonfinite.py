@@ -35,6 +35,15 @@ def strict_json(path):
   return json.loads(path.read_text(), parse_constant=refuse)
 
 
+def nonfinite_numbers(tree, where=""):
+  """The places in a JSON tree that hold NaN or inf."""
+  if isinstance(tree, dict):
+    return [p for k, v in tree.items() for p in nonfinite_numbers(v, f"{where}.{k}")]
+  if isinstance(tree, list):
+    return [p for i, v in enumerate(tree) for p in nonfinite_numbers(v, f"{where}[{i}]")]
+  return [where] if isinstance(tree, float) and not math.isfinite(tree) else []
+
+
 def test_the_guard_ends_an_episode_at_either_horizon_and_passes_finite_steps_on():
   standard, fixed = envs.make_eval_and_train("tests.nonfinite_env:make_terminating",
                                              fixed_horizon=True)
@@ -213,6 +222,14 @@ def test_expert_demos_and_run_end_to_end(tmp_path, capsys):
   result = strict_json(path / "eval.json")
   assert result["nonfinite_resets"] == 16 and 0 < result["runs"][0]["nonfinite_episodes"] < 8
   assert all(np.isfinite(x).all() for x in checkpoint_leaves(path))
+  # every JSON written: finite but for config.json's max_grad_norm, inf: the recipes' "no
+  # clipping", a setting, not a number the env gave
+  written = sorted(tmp_path.rglob("*.json"))
+  assert len(written) >= 7
+  for name in written:
+    places = nonfinite_numbers(json.loads(name.read_text()))
+    assert all(name.name == "config.json" and p.endswith(".max_grad_norm") for p in places), (
+        name, places)
 
 
 def test_the_guard_changes_nothing_on_a_task_whose_steps_are_all_finite():
