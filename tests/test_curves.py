@@ -68,6 +68,17 @@ def test_plot_draws_three_panels_with_d_and_two_without(tmp_path):
   assert curves.plot(write_run(tmp_path / "empty", [])) is None  # no row yet: no picture
 
 
+def test_each_diagnostic_a_run_has_adds_a_panel_three_to_a_row(tmp_path):
+  rows = sweep_rows()
+  for r in rows:  # one diagnostic, per run, one cell blank (no episode ended): a 4th panel
+    r.update({f"env/episode_length[{label}]": 1000.0 for label in LABELS})
+  rows[0]["env/episode_length[k=0,seed=0]"] = ""
+  with Image.open(curves.plot(write_run(tmp_path / "one", rows))) as im:
+    assert im.size == (3 * 420, 2 * 340)
+  with Image.open(curves.plot(write_run(tmp_path / "none", sweep_rows()))) as im:
+    assert im.size == (3 * 420, 340)
+
+
 def test_update_warns_and_training_goes_on(tmp_path, monkeypatch, capsys):
   monkeypatch.setattr(curves, "plot", lambda path: 1 / 0)
   curves.update(tmp_path)
@@ -88,4 +99,5 @@ def test_pointmass_run_redraws_curves_at_most_every_interval_and_at_the_end(tmp_
                               out=tmp_path / "run"))
   assert drawn == [(path / "curves.png", 2)]  # chunks drawn
   with Image.open(path / "curves.png") as im:
-    assert im.format == "PNG" and im.size[0] > 2 * im.size[1]  # three panels side by side
+    # the score twice, D, and the five diagnostics (curves.DIAGNOSTICS), three a row
+    assert im.format == "PNG" and im.size == (3 * 420, 3 * 340)

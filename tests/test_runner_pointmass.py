@@ -62,7 +62,8 @@ def test_curves_are_redrawn_after_every_chunk_when_the_interval_is_zero(two_chun
   straight, drawn, _, _ = two_chunks
   assert drawn == [(straight / "curves.png", rows) for rows in (1, 2)]
   with Image.open(straight / "curves.png") as im:
-    assert im.format == "PNG" and im.size[0] > 2 * im.size[1]  # three panels side by side
+    # the score twice, D, and the five diagnostics (curves.DIAGNOSTICS), three a row
+    assert im.format == "PNG" and im.size == (3 * 420, 3 * 340)
 
 
 def test_a_resume_under_changed_recipes_is_refused_naming_what_changed(two_chunks):

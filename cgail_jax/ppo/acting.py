@@ -8,6 +8,7 @@ import jax
 import jax.numpy as jnp
 
 from cgail_jax import envs, networks
+from cgail_jax.envs import nonfinite
 from cgail_jax.normalization import OBS_CLIP, RunningStats
 from cgail_jax.ppo.types import Transition
 
@@ -27,13 +28,15 @@ def policy_step(actor_critic, policy_params, obs_stats: RunningStats, obs, key,
 
 
 class EpisodeStats(NamedTuple):
-  """Returns and lengths of the episodes that ended during an unroll, and how many of its
-  steps were in states the standard task ends an episode in."""
+  """Returns and lengths of the episodes that ended during an unroll, how many of its steps
+  were in states the standard task ends an episode in, and the non-finite steps that ended
+  others (not counted as finished)."""
 
   return_sum: jnp.ndarray   # float32 [], sum of the finished episodes' returns
   count: jnp.ndarray        # float32 [], how many finished
   length_sum: jnp.ndarray   # float32 [], sum of the finished episodes' lengths (env steps)
   unhealthy: jnp.ndarray    # float32 [], steps the standard task would have ended on
+  nonfinite: jnp.ndarray    # float32 [], steps that were not finite (envs.nonfinite)
 
 
 def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: int,
@@ -52,15 +55,20 @@ def unroll(env, actor_critic, policy_params, obs_stats, env_state, key, length: 
     next_state = env.step(state, action)
     truncation = next_state.info["truncation"]
     done = next_state.done
+    bad = nonfinite.flag(next_state.info)
+    ended = done if bad is None else done * (1.0 - bad)  # a non-finite end is no episode's
     transition = Transition(
         obs=state.obs, raw_action=raw, action=action, log_prob=log_prob,
         reward=next_state.reward, next_obs=next_state.info["final_obs"],
-        termination=done * (1.0 - truncation), truncation=truncation)
+        termination=ended * (1.0 - truncation), truncation=truncation, nonfinite=bad)
     episode = next_state.info["episode_metrics"]
     # at the fixed horizon the wrapper flags a fall (envs.HealthFlag); else a fall ends it
     unhealthy = next_state.info.get(envs.UNHEALTHY, transition.termination)
-    stats = EpisodeStats(jnp.sum(done * episode["sum_reward"]), jnp.sum(done),
-                         jnp.sum(done * episode["length"]), jnp.sum(unhealthy))
+    if bad is not None:  # a non-finite step's flag may be NaN; it is no fall
+      unhealthy = jnp.where(bad > 0.5, 0.0, unhealthy)
+    stats = EpisodeStats(jnp.sum(ended * episode["sum_reward"]), jnp.sum(ended),
+                         jnp.sum(ended * episode["length"]), jnp.sum(unhealthy),
+                         jnp.zeros(()) if bad is None else jnp.sum(bad))
     return next_state, (transition, stats)
 
   env_state, (traj, stats) = jax.lax.scan(step, env_state, jax.random.split(key, length))
