@@ -39,7 +39,7 @@ SLOWEST_FIRST = ("test_sharding.py", "test_faults.py", "test_reproduce.py", "tes
                  "test_runner_pointmass.py", "test_max_seconds.py", "test_dynamics.py",
                  "test_adversarial.py",
                  "test_baselines.py", "test_ingredients.py", "test_generator_report.py",
-                 "test_tanh_policy.py", "test_expert_vs_brax.py")
+                 "test_tanh_policy.py", "test_expert_vs_brax.py", "test_diagnostics.py")
 
 
 def pytest_collection_modifyitems(items):

@@ -12,6 +12,7 @@ import pytest
 from mujoco import mjx
 
 from cgail_jax import envs
+from cgail_jax.envs.probe import PointMass
 from cgail_jax.envs.swimmer import MJXSwimmer
 
 BATCH = 2
@@ -71,28 +72,29 @@ def test_fixed_horizon_turns_off_termination_only_where_a_task_terminates():
       assert not hasattr(fixed, "_terminate_when_unhealthy")
 
 
-def test_fallen_walker_is_flagged_at_the_fixed_horizon_where_the_standard_task_ends():
-  """One healthy env and one whose torso is lowered below brax's healthy range (rootz
-  -0.6 from 1.25: 0.65 < 0.8), one step of each task from the same states."""
-  standard, fixed = envs.make("walker2d"), envs.make("walker2d", fixed_horizon=True)
+def test_the_fall_flag_is_the_missing_healthy_bonus():
+  """brax at the fixed horizon pays its healthy bonus times is_healthy (``HEALTHY_METRIC``);
+  a stand-in env pays it while |x| < 1, pushed from 0.6 by 0.3 a step."""
+  from brax.envs.base import State
 
-  def one(env, key, dz):
-    state = env.reset(key)
-    q = state.pipeline_state.q.at[1].add(dz)
-    state = state.replace(pipeline_state=env.pipeline_init(q, state.pipeline_state.qd))
-    state = env.step(state, jnp.zeros(env.action_size))
-    return state.done, state.info.get(envs.UNHEALTHY, state.done)
+  class Bonus(PointMass):
+    _healthy_reward = 5.0
 
-  @jax.jit
-  def step_both(key):
-    keys, dz = jax.random.split(key, 2), jnp.array([0.0, -0.6])
-    return [jax.vmap(lambda k, d, env=env: one(env, k, d))(keys, dz)
-            for env in (standard, fixed)]
+    def step(self, state, action):
+      state = super().step(state, action)
+      healthy = jnp.all(jnp.abs(state.obs) < 1.0)
+      return state.replace(done=0.0, metrics={"reward_healthy": self._healthy_reward * healthy})
 
-  (done, _), (fixed_done, unhealthy) = jax.device_get(step_both(jax.random.PRNGKey(0)))
-  np.testing.assert_array_equal(done, [0.0, 1.0])
-  np.testing.assert_array_equal(fixed_done, [0.0, 0.0])
-  np.testing.assert_array_equal(unhealthy, [0.0, 1.0])
+  env = envs.HealthFlag(Bonus(dim=1, max_step=0.3), "reward_healthy")
+  state = env.reset(jax.random.PRNGKey(0))
+  state = state.replace(pipeline_state=jnp.array([0.6]), obs=jnp.array([0.6]))
+  assert isinstance(state, State) and float(state.info[envs.UNHEALTHY]) == 0.0
+  flags = []
+  for _ in range(3):  # x = 0.9, 1.2, 1.5
+    state = env.step(state, jnp.ones(1))
+    flags.append(float(state.info[envs.UNHEALTHY]))
+    assert state.done.dtype == state.reward.dtype and not state.done.weak_type
+  assert flags == [0.0, 1.0, 1.0]
 
 
 @pytest.mark.parametrize("name", [n for n, s in envs.TASKS.items() if s.terminates])

@@ -36,14 +36,12 @@ from cgail_jax.host.config import RunConfig
 from cgail_jax.ppo import scan_steps
 
 RUN_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "run.py"
-# Training scalars that metrics.csv (and TensorBoard) also keep per run, "name[k=..,seed=..]",
-# beside their mean over the runs: what each run's discriminator and policy did between two
-# evaluations, so one seed's rise and fall can be read against its D, and whether it stands,
-# falls or sits at the controller's cap (discriminator.d_cap).
+# Training scalars metrics.csv (and TensorBoard) also keep per run, "name[k=..,seed=..]": one
+# seed's rise and fall read against its D, and whether it stands, falls or sits at the cap.
 PER_RUN_METRICS = ("disc/expert_D", "disc/policy_D", "disc/reward_mean", "ppo/entropy",
-                   "disc/expert_D_std", "disc/policy_D_std", "disc/expert_at_cap",
-                   "disc/policy_at_cap", "disc/reward_std", "env/episode_length",
-                   "env/unhealthy_fraction")
+                   *(f"disc/{n}" for n in ("expert_D_std", "policy_D_std", "expert_at_cap",
+                                          "policy_at_cap", "reward_std")),
+                   "env/episode_length", "env/unhealthy_fraction")
 
 
 START_KEY = 19_999  # the warm-started policies' evaluation before training; chunk i's: 10_000 + i
@@ -118,16 +116,11 @@ class Sweep:
 
 def chunk_program(alg: Algorithm, iterations: int, placed: "Sweep | None" = None):
   """``iterations`` training steps of every run of a sweep as one jitted program:
-  (hparams, state, keys [runs], expert) -> (state, metrics [runs, iterations]).
-
-  ``placed``: the sweep whose layout the state keeps, chunk after chunk. Left to itself,
-  XLA may hand the state back laid out otherwise than it went in (on one GPU under jax
-  0.11, replicated where ``place_state`` split it over a mesh of one device), and the next
-  chunk then compiles the whole program again."""
-  layout = {}
-  if placed is not None:
-    layout["out_shardings"] = (jax.tree.map(lambda x: x.sharding, placed.state),
-                               placed.per_run)
+  (hparams, state, keys [runs], expert) -> (state, metrics [runs, iterations]); the state
+  comes back laid out as ``placed`` laid it (else XLA may choose another, and the next chunk
+  compile again)."""
+  layout = {} if placed is None else {"out_shardings": (
+      jax.tree.map(lambda x: x.sharding, placed.state), placed.per_run)}
   return jax.jit(jax.vmap(
       lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e),
                                     iterations)(h, s, k),

@@ -40,10 +40,8 @@ LAYOUT and its options:
   stalled (score below ``stall=``, default 0.05) and gives their mean. Run directories only.
 * ``claims``: C-GAIL against GAIL on the same seeds, a row per k, from one run.py run
   directory (``run_claims``; takes no options).
-* ``search``: a row per configuration of ``benchmarks/recipe_search.py`` result files (its
-  ``.json``, one per source; no options): the file's ``.md``, its static settings, the
-  configuration's traced scalars and k, the env steps each run reached (chunks), the final
-  score's seed mean and each seed's.
+* ``search``: a row per configuration of ``benchmarks/recipe_search.py``'s .json records, one
+  per source, without options (``search_table``).
 * ``curve``: a row per (source, group), a column per evaluation (``evals=1,2,5``: 1-based,
   default all), each cell ``cell=`` (default ``mean``) over the seeds at that evaluation;
   ``rows=evals`` turns it round, a row per evaluation.
@@ -65,13 +63,12 @@ beside the document, with their chunks and the process wall time from recipe_job
 from __future__ import annotations
 
 import difflib
-import json
 import re
 import shlex
 from pathlib import Path
 from typing import NamedTuple
 
-from paper import phase_table, run_claims, run_files
+from paper import phase_table, run_claims, run_files, search_table
 from paper.run_files import Group, Source, SummaryError
 from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, source_stat,
                                steps_text)
@@ -283,26 +280,6 @@ def _claims(spec: Spec, folder: Path) -> str:
     raise SummaryError(f"claims: {e}") from None
 
 
-def _search(spec: Spec, folder: Path, digits: int) -> str:
-  """The ``search`` layout: every configuration of each recipe_search .json source."""
-  rows, within = [], spec.options.get("in", "")
-  for path, opts in spec.sources:
-    if opts or not path.endswith(".json"):
-      raise SummaryError(f"search: {path}: a recipe_search .json, without options")
-    try:
-      data = json.loads((folder / within / path).read_text())
-    except (OSError, ValueError) as e:
-      raise SummaryError(f"search: {path}: {e}") from None
-    static = ",".join(f"{n}={v}" for n, v in data["static"].items()) or "none"
-    for c in data["configs"]:
-      scalars = ",".join(f"{n}={v:g}" for n, v in c["scalars"].items()) or "recipe"
-      rows.append([f"`{Path(within, path).with_suffix('.md')}`", static, scalars, f"{c['k']:g}",
-                   f"{data['steps'][-1]:,} ({len(data['steps'])})", f"{c['final']:.{digits}f}",
-                   " ".join(f"{x:.2f}" for x in c["final_seeds"])])
-  return _md(["file", "static", "scalars", "k", "env steps per run (chunks)",
-              "final, seed mean", "per seed"], rows)
-
-
 def render(spec: Spec, folder: Path) -> str:
   """The table a block specifies, computed from its sources' files under ``folder``."""
   try:
@@ -312,7 +289,7 @@ def render(spec: Spec, folder: Path) -> str:
   if spec.layout == "claims":
     return _claims(spec, folder)
   if spec.layout == "search":
-    return _search(spec, folder, digits)
+    return _md(*search_table.search(spec.sources, spec.options.get("in", ""), folder, digits))
   sources = load_sources(spec, folder)
   layout = {"grid": _grid, "transpose": _transpose, "groups": _groups, "curve": _curve,
             "phase": lambda *a: _md(*phase_table.phase(*a))}
