@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# One GPU job: GAIL (k = 0) at the fixed horizon, the recipes' default since fee50e0, where
-# Walker2d's 20-run program ended near 0 (D saturates: 0.999 on expert, 0.001-0.003 on the
+# One GPU job: GAIL (k = 0) at the fixed horizon (every program's static fixed_horizon=true;
+# the recipes' default at fee50e0, when the two jobs of 2026-12-25 ran), where Walker2d's
+# 20-run program ended near 0 (D saturates: 0.999 on expert, 0.001-0.003 on the
 # policy's samples, the reward's std 0.04-0.08). Six programs side by side, 2 seeds each:
 # on Walker2d four variants against saturation (a gradient penalty of weight 1 or 10; the
 # reward standardised by its running statistics, imitation's RunningNorm; the logit reward
@@ -24,27 +25,27 @@ share=0.14
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"
-search() {  # task tag k [recipe_search's other flags]
-  local task=$1 tag=$2 k=$3
-  shift 3
+search() {  # task tag k static [recipe_search's other flags]
+  local task=$1 tag=$2 k=$3 static=fixed_horizon=true${4:+,$4}
+  shift 4
   (timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$task" --tag "$tag" \
      --k "$k" --seeds 2 --total-steps "$(steps "$task")" --chunks 20 --eval-episodes 32 \
-     --max-seconds "$seconds" "$@" > "$out/search_${task}_$tag.log" 2>&1
+     --max-seconds "$seconds" --static "$static" "$@" > "$out/search_${task}_$tag.log" 2>&1
    echo "search $task $tag: exit $? at $((SECONDS - start)) s" >> "$out/job.txt") &
 }
 steps() { python -c 'import sys; from cgail_jax import recipes; print(recipes.IMITATION[sys.argv[1]].total_steps)' "$1"; }
 if [ "$plan" = 1 ]; then
-  search walker2d fh_gp 0 --static gradient_penalty=true --grid "grad_penalty=1,10"
-  search walker2d fh_norm 0 --static normalize_reward=true --grid "disc_learning_rate=3e-4,1e-4"
-  search walker2d fh_logit 0 --static reward=logit --grid "disc_learning_rate=3e-4,1e-4"
-  search walker2d fh_gp_norm 0 --static gradient_penalty=true,normalize_reward=true \
+  search walker2d fh_gp 0 gradient_penalty=true --grid "grad_penalty=1,10"
+  search walker2d fh_norm 0 normalize_reward=true --grid "disc_learning_rate=3e-4,1e-4"
+  search walker2d fh_logit 0 reward=logit --grid "disc_learning_rate=3e-4,1e-4"
+  search walker2d fh_gp_norm 0 gradient_penalty=true,normalize_reward=true \
     --grid "grad_penalty=10"
-  search hopper fh_default 0,10
-  search ant fh_default 0,10
+  search hopper fh_default 0,10 ""
+  search ant fh_default 0,10 ""
 else
-  search walker2d fh_gp2 0 --static gradient_penalty=true --grid "grad_penalty=0.3,1,3"
-  search hopper fh_gp 0 --static gradient_penalty=true --grid "grad_penalty=1,10"
-  search ant fh_default2 0
+  search walker2d fh_gp2 0 gradient_penalty=true --grid "grad_penalty=0.3,1,3"
+  search hopper fh_gp 0 gradient_penalty=true --grid "grad_penalty=1,10"
+  search ant fh_default2 0 ""
 fi
 wait
 find benchmarks/results -name 'recipe_search_*' -newer "$out/.start" -exec cp {} "$out/" \;

@@ -3,6 +3,7 @@ horizon, at today's Walker2d recipe otherwise, stopped by its time limit after 1
 (its tables: tests/test_doc_tables.py)."""
 
 import json
+import re
 
 from cgail_jax.host import build
 
@@ -25,3 +26,12 @@ def test_the_run_is_the_20_run_command_at_the_fixed_horizon_on_todays_recipe():
   # the 548-s limit stopped it after 19 chunks, as its README says; 4 k x 5 seeds
   assert (done["chunks"], done["chunks_done"], len(done["runs"])) == (20, 19, 20)
   assert done["device"].startswith("1x NVIDIA H200")
+
+
+def test_every_search_the_readme_cites_ran_at_the_fixed_horizon():
+  readme = (FOLDER / "README.md").read_text()
+  names = sorted(set(re.findall(r"recipe_search_\S+?\.json", readme)))
+  assert len(names) == 8
+  for name in names:
+    data = json.loads((ROOT / "benchmarks" / "results" / name).read_text())
+    assert data["recipe"]["fixed_horizon"] or data["static"].get("fixed_horizon"), name

@@ -48,11 +48,8 @@ def test_stops_when_the_next_chunk_would_pass_max_seconds(tmp_path, monkeypatch,
   assert done == chunks_done and int(state) == chunks_done
 
 
-@pytest.mark.parametrize("reserve, chunks_done", [(0.0, 4), (12.0, 3), (40.0, 1)])
-def test_the_work_after_the_loop_is_kept_free_of_chunks(tmp_path, monkeypatch, reserve,
-                                                        chunks_done):
-  # 10 s chunks and 45 s: four chunks, a fifth would end at 50; with 12 s of work after the
-  # loop (a final evaluation) three, so the process ends at 42; at least one, as ever
+def ten_second_chunks(monkeypatch):
+  """(the loop's clock, a chunk function that moves it on 10 s a call)."""
   clock = Clock()
   monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=clock.time))
 
@@ -60,6 +57,15 @@ def test_the_work_after_the_loop_is_kept_free_of_chunks(tmp_path, monkeypatch, r
     clock.now += 10
     return state + 1, key, {"loss": jnp.asarray(0.0)}
 
+  return clock, chunk_fn
+
+
+@pytest.mark.parametrize("reserve, chunks_done", [(0.0, 4), (12.0, 3), (40.0, 1)])
+def test_the_work_after_the_loop_is_kept_free_of_chunks(tmp_path, monkeypatch, reserve,
+                                                        chunks_done):
+  # 10 s chunks and 45 s: four chunks, a fifth would end at 50; with 12 s of work after the
+  # loop (a final evaluation) three, so the process ends at 42; at least one, as ever
+  _, chunk_fn = ten_second_chunks(monkeypatch)
   run = rundir.RunDir.create(tmp_path / "run", {})
   _, _, done = loop.train_loop(run, chunk_fn, jnp.asarray(0), jnp.asarray(0), start_chunk=0,
                                num_chunks=5, env_steps_per_chunk=1, max_seconds=45.0,
@@ -84,13 +90,7 @@ def test_a_chunk_with_nonfinite_env_steps_warns_once_naming_the_task(tmp_path, c
 
 def test_wall_clock_counts_on_after_resume_but_the_budget_is_per_session(tmp_path,
                                                                         monkeypatch):
-  clock = Clock()
-  monkeypatch.setattr(loop, "time", types.SimpleNamespace(time=clock.time))
-
-  def chunk_fn(state, key):
-    clock.now += 10
-    return state + 1, key, {"loss": jnp.asarray(0.0)}
-
+  clock, chunk_fn = ten_second_chunks(monkeypatch)
   run = rundir.RunDir.create(tmp_path / "run", {})
   session = lambda start, max_seconds: loop.train_loop(
       run, chunk_fn, jnp.asarray(start), jnp.asarray(0), start_chunk=start, num_chunks=5,
