@@ -28,6 +28,7 @@ from flax import struct
 
 from cgail_jax import networks, replay as replay_lib
 from cgail_jax.data import demos
+from cgail_jax.envs import nonfinite
 from cgail_jax import generator_control as gc
 from cgail_jax.discriminator import (INPUT_KINDS, REWARDS, Batch, Discriminator,
                                      controlled_loss, gradient_penalty)
@@ -114,9 +115,10 @@ def finite_steps(flat: Transition) -> Transition:
   (``normalization.kept_rows``): what the discriminator's batches, statistics and replay
   and the learned reward see, so that none holds a step's placeholders. Every step finite:
   the same values."""
-  if flat.nonfinite is None:
+  finite = nonfinite.finite_mask(flat)
+  if finite is None:
     return flat
-  rows = kept_rows(flat.nonfinite < 0.5)
+  rows = kept_rows(finite)
   return jax.tree.map(lambda x: x[rows], flat)
 
 
@@ -273,7 +275,7 @@ class Adversarial:
       rewards = reward_stats.normalize(raw[..., None])[..., 0]
     ppo_state, ppo_metrics = self.ppo.learn(hparams.ppo, state.ppo, traj, rewards, k_learn,
                                             **self._generator_control(hparams, traj))
-    finite = None if traj.nonfinite is None else traj.nonfinite < 0.5
+    finite = nonfinite.finite_mask(traj)
     metrics = {**ppo_metrics, **disc_metrics, **episode_metrics(stats, traj),
                "disc/reward_mean": masked_mean(raw, finite),
                "disc/reward_std": masked_std(raw, finite)}

@@ -63,3 +63,9 @@ def flag(info: dict):
   """``info[INFO_KEY]`` of a guarded env's state (float32 [...]), None for an env without
   the guard (every step then counts as finite, and nothing is masked)."""
   return info.get(INFO_KEY)
+
+
+def finite_mask(traj):
+  """bool [...] of a ``Transition``'s leaves: True where its step was finite; None for a
+  rollout of an env without the guard (every step counts as finite)."""
+  return None if traj.nonfinite is None else traj.nonfinite < 0.5

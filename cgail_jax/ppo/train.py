@@ -144,7 +144,7 @@ class PPO:
     Returns (state, metrics averaged over all updates).
     """
     cfg = self.config
-    finite = None if traj.nonfinite is None else traj.nonfinite < 0.5  # bool [U, T, B]
+    finite = nonfinite.finite_mask(traj)  # bool [U, T, B]
     obs_stats = (state.obs_stats.update(traj.obs) if cfg.normalize_observations
                  else state.obs_stats)
     fixed = {"obs": obs_stats.normalize(traj.obs, cfg.obs_clip), "raw_action": traj.raw_action,
@@ -240,7 +240,7 @@ def episode_metrics(stats: acting.EpisodeStats, traj: Transition) -> dict:
   standard one, the falls themselves); the non-finite steps' count (summed over a chunk,
   ``rundir.SUMMED``) and nothing else of theirs."""
   count = jnp.maximum(stats.count, 1.0)
-  finite = None if traj.nonfinite is None else traj.nonfinite < 0.5
+  finite = nonfinite.finite_mask(traj)
   return {
       "env/episode_return": stats.return_sum / count,
       "env/episode_length": stats.length_sum / count,
