@@ -10,11 +10,14 @@
 # k = 0 and 10, to tell whether they need re-tuning at all. PLAN 2: the lever plan 1 found
 # (the gradient penalty; side by side, six programs reached 5 of 20 chunks), three
 # programs: Walker2d at weights 0.3, 1 and 3, Hopper at 1 and 10, Ant's default (plan 1's
-# Ant program failed on a bug since mended).
-#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2]
+# Ant program failed on a bug since mended). PLAN 3 (after Ant's penalty of 10 reached 0.77
+# from 0.12): Walker2d at weights 3 and 10, each at the expert's entropy cost and at 1e-2
+# (HalfCheetah's, which needed weight 10); Hopper at Walker2d's 2048 envs x 10 steps (its
+# own 256 x 20 x 4 made 28-55 s chunks side by side) at weights 1 and 10.
+#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3]
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[12]$ ]]; then
-  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[123]$ ]]; then
+  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-1}
@@ -22,6 +25,7 @@ mkdir -p "$out" && out=$(cd "$out" && pwd) || exit 2
 cd "$(dirname "$0")/.."
 share=0.14
 [ "$plan" = 2 ] && share=0.28
+[ "$plan" = 3 ] && share=0.45
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"
@@ -42,6 +46,10 @@ if [ "$plan" = 1 ]; then
     --grid "grad_penalty=10"
   search hopper fh_default 0,10 ""
   search ant fh_default 0,10 ""
+elif [ "$plan" = 3 ]; then
+  search walker2d fh_gp3 0 gradient_penalty=true --grid "grad_penalty=3,10;entropy_cost=1e-3,1e-2"
+  search hopper fh_gp_2048 0 gradient_penalty=true,num_envs=2048,unroll_length=10,num_unrolls=1 \
+    --grid "grad_penalty=1,10"
 else
   search walker2d fh_gp2 0 gradient_penalty=true --grid "grad_penalty=0.3,1,3"
   search hopper fh_gp 0 gradient_penalty=true --grid "grad_penalty=1,10"
