@@ -13,11 +13,17 @@
 # Ant program failed on a bug since mended). PLAN 3 (after Ant's penalty of 10 reached 0.77
 # from 0.12): Walker2d at weights 3 and 10, each at the expert's entropy cost and at 1e-2
 # (HalfCheetah's, which needed weight 10); Hopper at Walker2d's 2048 envs x 10 steps (its
-# own 256 x 20 x 4 made 28-55 s chunks side by side) at weights 1 and 10.
-#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3]
+# own 256 x 20 x 4 made 28-55 s chunks side by side) at weights 1 and 10. PLAN 4 (after
+# entropy 1e-2 lifted Walker2d's weight 3 to 0.73): Walker2d at weight 3 by entropy 1e-2 and
+# 3e-2, Hopper at 2048 x 10 by weights 1 and 3 at entropy 1e-2. Ant's own search (weights 1
+# and 10, alone on the card) ran after benchmarks/nonfinite_guard.py in one job:
+#   python benchmarks/recipe_search.py --env ant --tag fh_gp --k 0 --seeds 2 \
+#     --total-steps 20070400 --chunks 20 --eval-episodes 32 --max-seconds 319 \
+#     --static fixed_horizon=true,gradient_penalty=true --grid grad_penalty=1,10
+#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3|4]
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[123]$ ]]; then
-  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[1234]$ ]]; then
+  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3|4]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-1}
@@ -25,7 +31,7 @@ mkdir -p "$out" && out=$(cd "$out" && pwd) || exit 2
 cd "$(dirname "$0")/.."
 share=0.14
 [ "$plan" = 2 ] && share=0.28
-[ "$plan" = 3 ] && share=0.45
+[ "$plan" -ge 3 ] && share=0.45
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"
@@ -50,6 +56,10 @@ elif [ "$plan" = 3 ]; then
   search walker2d fh_gp3 0 gradient_penalty=true --grid "grad_penalty=3,10;entropy_cost=1e-3,1e-2"
   search hopper fh_gp_2048 0 gradient_penalty=true,num_envs=2048,unroll_length=10,num_unrolls=1 \
     --grid "grad_penalty=1,10"
+elif [ "$plan" = 4 ]; then
+  search walker2d fh_gp4 0 gradient_penalty=true --grid "grad_penalty=3;entropy_cost=1e-2,3e-2"
+  search hopper fh_gp4_2048 0 gradient_penalty=true,num_envs=2048,unroll_length=10,num_unrolls=1 \
+    --grid "grad_penalty=1,3;entropy_cost=1e-2"
 else
   search walker2d fh_gp2 0 gradient_penalty=true --grid "grad_penalty=0.3,1,3"
   search hopper fh_gp 0 gradient_penalty=true --grid "grad_penalty=1,10"
