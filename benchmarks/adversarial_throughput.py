@@ -53,6 +53,7 @@ def measure(args: Args, name: str) -> dict:
   from cgail_jax.host import build, runner
   from cgail_jax.data import demos
   from cgail_jax.host.config import RunConfig
+  from cgail_jax.host.settings import resolve
   from cgail_jax.ppo import PPO, scan_steps
 
   raw_env = envs.make(args.task)
@@ -60,7 +61,8 @@ def measure(args: Args, name: str) -> dict:
   ks = "0,0.1,1,10" if name == "sweep" else ("1" if name == "cgail" else "0")
   cfg = RunConfig(env=args.task, algo="cgail", k=ks, seeds=5 if name == "sweep" else 1,
                   num_envs=num_envs)
-  ppo_cfg, ppo_hp = build.ppo_setup(cfg)
+  settings = resolve(cfg)
+  ppo_cfg, ppo_hp = settings.imitation.ppo, settings.imitation.hparams.ppo
   steps = args.iterations * ppo_cfg.steps_per_iteration
   key = jax.random.PRNGKey(0)
 
@@ -90,8 +92,8 @@ def measure(args: Args, name: str) -> dict:
             "peak_bytes": peak_bytes()}
 
   expert = demos.load(args.task).replace(meta={})
-  alg = build.build(cfg, raw_env, expert)
-  pairs = runner.grid(cfg)
+  alg = build.build(settings, raw_env, expert)
+  pairs = [(k, seed) for k, _, seed in settings.runs]
   hp = runner.stack([alg.hparams(k).as_arrays() for k, _ in pairs])
   keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(len(pairs)))
   state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(keys, expert)

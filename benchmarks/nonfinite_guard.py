@@ -29,6 +29,7 @@ from cgail_jax.data import demos
 from cgail_jax.envs import nonfinite
 from cgail_jax.host import build, cli, loop, runner
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import Settings, resolve
 
 CHUNKS = 20  # the runner's default: a chunk is 1/20 of the recipe's budget
 
@@ -49,16 +50,16 @@ class Args:
   """Write benchmarks/results/nonfinite_guard_<task>-<date>-<device>.{md,json}."""
 
 
-def program(args: Args, cfg: RunConfig, guard: bool, expert):
+def program(args: Args, s: Settings, guard: bool, expert):
   """(compiled chunk, its arguments, seconds to compile) of the program with or without the
   guard."""
-  _, train_env = envs.make_eval_and_train(cfg.env, cfg.train_fixed_horizon(), guard)
-  alg = build.build(cfg, train_env, expert)
+  _, train_env = envs.make_eval_and_train(s.flags.env, s.fixed_horizon, guard)
+  alg = build.build(s, train_env, expert)
   iterations = args.iterations or loop.iterations_per_chunk(
-      build.imitation_recipe(cfg).total_steps, alg.steps_per_step, CHUNKS)
-  pairs = runner.run_grid(cfg)
+      s.imitation.total_steps, alg.steps_per_step, CHUNKS)
+  pairs = s.runs
   sweep = runner.place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],
-                             [s for _, _, s in pairs], expert, 1)
+                             [seed for _, _, seed in pairs], expert, 1)
   chunk = runner.chunk_program(alg, iterations)
   inputs = [sweep.hparams, sweep.state, sweep.keys, sweep.expert_data]
   compiled, compile_s = common.compile_timed(lambda *a: chunk(*a), *inputs)
@@ -66,9 +67,10 @@ def program(args: Args, cfg: RunConfig, guard: bool, expert):
 
 
 def main(args: Args):
-  cfg = RunConfig(env=args.task, algo="cgail", k="1", seeds=args.runs, num_envs=args.num_envs)
+  s = resolve(RunConfig(env=args.task, algo="cgail", k="1", seeds=args.runs,
+                        num_envs=args.num_envs))
   expert = demos.load(args.task).replace(meta={})
-  built = {guard: program(args, cfg, guard, expert) for guard in (False, True)}
+  built = {guard: program(args, s, guard, expert) for guard in (False, True)}
   times = {False: [], True: []}
   counts = {False: 0.0, True: 0.0}
   for repeat in range(args.repeats + 1):  # the first: a warm-up, not timed
@@ -81,7 +83,7 @@ def main(args: Args):
   steady = {guard: statistics.median(t) for guard, t in times.items()}
   ratio = steady[True] / steady[False]
   steps = built[True][3] * args.runs
-  num_envs = build.imitation_recipe(cfg).ppo.num_envs
+  num_envs = s.imitation.ppo.num_envs
   rows = [[name, f"{built[guard][2]:.0f}", ", ".join(f"{t:.3f}" for t in times[guard]),
            f"{steady[guard]:.3f}", f"{steps / steady[guard]:,.0f}", f"{counts[guard]:.0f}"]
           for guard, name in ((False, "without the guard"), (True, "with the guard"))]

@@ -32,8 +32,9 @@ import tyro
 import common
 from cgail_jax import envs, recipes
 from cgail_jax.data import demos, scores
-from cgail_jax.host import build, cli, loop, runner
+from cgail_jax.host import build, cli, loop, records, runner
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import imitation_recipe, resolve
 
 PPO_STATIC = {f.name for f in dataclasses.fields(recipes.PPOConfig)}
 ADV_STATIC = {f.name for f in dataclasses.fields(recipes.AdversarialConfig)} - {
@@ -158,15 +159,15 @@ def main(args: Args) -> Path:
   cfg = RunConfig(env=args.env, algo="cgail", recipe=args.recipe, k=args.k, seeds=args.seeds,
                   demos=args.demos,
                   eval_episodes=args.eval_episodes, init_from_bc=args.init_from_bc)
-  cfg.validate()
   if args.first_seed < 0:
     raise ValueError(f"--first-seed must be >= 0, got {args.first_seed}")
-  recipe = apply_static(build.imitation_recipe(cfg), static)
-  with build.matmul_precision(recipe.matmul_precision):  # as run.py's
+  recipe = apply_static(imitation_recipe(cfg), static)
+  settings = resolve(cfg, recipe)
+  with settings.precision():  # as run.py's
     expert_data = demos.load(args.env, args.demos)
     meta, expert_data = expert_data.meta, expert_data.replace(meta={})
-    raw_env, train_env = envs.make_eval_and_train(args.env, recipe.fixed_horizon)
-    alg = build.build(cfg, train_env, expert_data, recipe)
+    raw_env, train_env = envs.make_eval_and_train(args.env, settings.fixed_horizon)
+    alg = build.build(settings, train_env, expert_data)
     configs = [(point, k) for point in points for k in ks]
     hparams = [with_scalars(recipe.hparams, point, k) for point, k in configs
                for _ in range(args.seeds)]
@@ -234,7 +235,7 @@ def main(args: Args) -> Path:
         f"Recipe search: {args.env} ({args.tag})",
         table,
         {"static": {k: list(v) if isinstance(v, tuple) else v for k, v in static.items()},
-         "recipe": build.recipe_record(cfg, recipe), "configs": data, "steps": steps,
+         "recipe": records.recipe_record(settings), "configs": data, "steps": steps,
          "curves": norm.tolist(),  # [configuration, seed, chunk], configurations as "configs"
          "walls": walls, "commit": commit, "wall_s": wall}, command)
 

@@ -1,7 +1,7 @@
 """Aggregate throughput of a controlled-GAIL sweep laid out over 1, 2, 4, ... devices (issue 9).
 
 The sweep (--runs runs: the gains --k x seeds, seeds innermost, cut to --runs) is built with
-``RunConfig`` and ``build.build``/``runner.grid``, and spread over G devices by
+``RunConfig`` and ``build.build``/``Settings.runs``, and spread over G devices by
 ``runner.place_sweep``, the layout ``runner.run`` uses (``sharding.py``: runs padded to a
 multiple of G, split along the runs). For each G, in its own process so compile caches
 and peak memory don't mix, the vmapped scan of --iterations training steps is compiled and
@@ -66,7 +66,7 @@ def sweep_config(args: Args):
 def check(args: Args) -> None:
   """Every error a user can cause, found before any process touches a device."""
   from cgail_jax import envs
-  from cgail_jax.host import build
+  from cgail_jax.host.settings import imitation_recipe
   from cgail_jax.data import demos
   envs.task_spec(args.task)
   for name in ("runs", "sweep_envs", "iterations"):
@@ -74,7 +74,7 @@ def check(args: Args) -> None:
       raise ValueError(f"--{name.replace('_', '-')} must be >= 1, got {getattr(args, name)}")
   cfg = sweep_config(args)
   try:
-    build.ppo_setup(cfg)[0].validate()
+    imitation_recipe(cfg).ppo.validate()
   except ValueError as e:
     raise ValueError(f"--sweep-envs {args.sweep_envs}: {e}") from None
   demos.read_trajectories(args.task)  # numpy only: no device is initialised here
@@ -138,14 +138,15 @@ def measure(args: Args, num_devices: int) -> dict:
   import jax
   from cgail_jax import envs
   from cgail_jax.host import build, runner, sharding
+  from cgail_jax.host.settings import resolve
   from cgail_jax.data import demos
   from cgail_jax.ppo import scan_steps
 
-  cfg = sweep_config(args)
+  settings = resolve(sweep_config(args))
   raw_env = envs.make(args.task)
   expert = demos.load(args.task).replace(meta={})  # static fields must be hashable
-  alg = build.build(cfg, raw_env, expert)
-  pairs = runner.grid(cfg)[:args.runs]
+  alg = build.build(settings, raw_env, expert)
+  pairs = [(k, seed) for k, _, seed in settings.runs][:args.runs]
 
   # runner.run's layout: R padded to a multiple of G, every per-run input split over the mesh.
   sweep = runner.place_sweep(alg, [alg.hparams(k) for k, _ in pairs], [s for _, s in pairs],
@@ -164,7 +165,7 @@ def measure(args: Args, num_devices: int) -> dict:
   assert placed["devices_per_leaf"] == [mesh.size], (
       f"the sweep's output state lies on {placed['devices_per_leaf']} devices, not "
       f"{mesh.size}")
-  steps_per_run = args.iterations * build.ppo_setup(cfg)[0].steps_per_iteration
+  steps_per_run = args.iterations * settings.imitation.ppo.steps_per_iteration
   return {"devices": mesh.size, "runs": len(pairs), "padded_runs": sweep.num_runs,
           "grid": [[k, s] for k, s in pairs],
           "steps_per_run": steps_per_run, "steps_per_s": len(pairs) * steps_per_run / seconds,

@@ -261,16 +261,16 @@ def run_policy(path, k: float | None = None, seed: int | None = None,
   checkpoint (the vmapped state of every run; this run's slice of it)."""
   from cgail_jax import envs
   from cgail_jax.data import demos
-  from cgail_jax.host import build, rundir, sharding
+  from cgail_jax.host import build, records, rundir, settings, sharding
   run = rundir.RunDir.open(path)
-  config = run.config
-  cfg = build.from_record(config["args"])
+  config = records.migrate(run.config)
+  cfg = records.flags_from(config)
   labels = config["runs"]
   index = pick_run(labels, k, seed, alpha)
   expert_data = demos.load(cfg.env, cfg.demos).replace(meta={})
   spec = envs.task_spec(cfg.env)
   env = envs.make(cfg.env, fixed_horizon=bool(config.get("fixed_horizon")) and spec.terminates)
-  alg = build.build(cfg, env, expert_data)
+  alg = build.build(settings.resolve(cfg), env, expert_data)
   # the template's shapes only (no compile): the runs padded to the devices, as saved
   padded = sharding.padded_runs(len(labels), config.get("devices", 1))
   keys = jax.ShapeDtypeStruct((padded, 2), jnp.uint32)

@@ -9,8 +9,9 @@ import json
 
 import pytest
 
-from cgail_jax.host import build
+from cgail_jax.host import records
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 
 from conftest import ROOT
 from test_scratch_runs import LEFT_TO_THE_RECIPE
@@ -57,12 +58,12 @@ def test_the_control_and_the_variant_change_one_flag_each():
                                             (BEFORE, False)])
 def test_its_recipe_is_halfcheetahs_from_scratch_recipe_with_or_without_staggering(
     run, staggered):
-  recorded = config(run)["recipe"]
-  # recipe_changes reads settings added since a run ran as it ran them
-  # (build.ADDED_SETTINGS); fixed_horizon and normalize_reward are what the task makes of
+  recorded = records.migrate(config(run))["recipe"]
+  # the migration reads settings added since a run ran as it ran them
+  # (records.ADDED_SETTINGS); fixed_horizon and normalize_reward are what the task makes of
   # the recipe (CheetahRun never terminates), not the recipe's settings
-  changes = build.recipe_changes(RunConfig(env="halfcheetah", staggered_starts=staggered),
-                                 recorded)
+  changes = records.recipe_changes(
+      resolve(RunConfig(env="halfcheetah", staggered_starts=staggered)), recorded)
   assert [c for c in changes if not c.startswith(("fixed_horizon:", "normalize_reward:"))] == []
 
 

@@ -111,14 +111,16 @@ def test_every_terminating_task_flags_its_falls_at_the_fixed_horizon(name):
 
 def test_fixed_horizon_and_reward_normalization_default_on_for_airl_only():
   from cgail_jax.host.config import RunConfig
-  assert RunConfig(algo="airl").train_fixed_horizon()
+  from cgail_jax.host.settings import resolve
+  s = lambda **kw: resolve(RunConfig(**kw))
+  assert s(algo="airl").fixed_horizon
   for algo in ("gail", "cgail", "dagger"):
-    assert not RunConfig(algo=algo).train_fixed_horizon()
-  assert RunConfig(algo="gail", fixed_horizon=True).train_fixed_horizon()
-  assert not RunConfig(algo="airl", fixed_horizon=False).train_fixed_horizon()
-  assert RunConfig(algo="airl").train_normalize_reward()
-  assert not RunConfig(algo="cgail").train_normalize_reward()
-  assert RunConfig(algo="cgail", normalize_reward=True).train_normalize_reward()
+    assert not s(algo=algo).fixed_horizon
+  assert s(algo="gail", fixed_horizon=True).fixed_horizon
+  assert not s(algo="airl", fixed_horizon=False).fixed_horizon
+  assert s(algo="airl").normalize_reward
+  assert not s(algo="cgail").normalize_reward
+  assert s(algo="cgail", normalize_reward=True).normalize_reward
 
 
 def test_time_limit_truncates_and_keeps_final_observation():
@@ -190,8 +192,8 @@ def test_swimmer_reward_is_forward_velocity_minus_control_cost(stepped):
 
 
 def test_run_dirs_record_the_solver_settings_they_train_under():
-  from cgail_jax.host import runner
-  assert runner.solver_record("walker2d") == envs.solver_lib.TUNED["walker2d"].as_dict()
-  assert runner.solver_record("walker2d") == {"solver": "newton", "iterations": 4,
-                                              "ls_iterations": 4}
-  assert runner.solver_record("pointmass") is None
+  from cgail_jax.host import records
+  assert records.solver_record("walker2d") == envs.solver_lib.TUNED["walker2d"].as_dict()
+  assert records.solver_record("walker2d") == {"solver": "newton", "iterations": 4,
+                                               "ls_iterations": 4}
+  assert records.solver_record("pointmass") is None

@@ -5,7 +5,8 @@ horizon, at today's Walker2d recipe otherwise, stopped by its time limit after 1
 import json
 import re
 
-from cgail_jax.host import build
+from cgail_jax.host import records
+from cgail_jax.host.settings import resolve
 
 from conftest import ROOT
 
@@ -20,8 +21,8 @@ def test_the_run_is_the_20_run_command_at_the_fixed_horizon_on_todays_recipe():
   assert config["fixed_horizon"] is True and config["recipe"]["fixed_horizon"] is True
   # the recipe then in force made the fixed horizon Walker2d's default: with it as a flag,
   # today's recipe is the one the run trained with
-  args = dict(args, fixed_horizon=True)
-  assert build.recipe_changes(build.from_record(args), config["recipe"]) == []
+  flags = records.flags_from(dict(config, args=dict(args, fixed_horizon=True)))
+  assert records.recipe_changes(resolve(flags), records.migrate(config)["recipe"]) == []
   done = json.loads((FOLDER / "walker2d" / "eval.json").read_text())
   # the 548-s limit stopped it after 19 chunks, as its README says; 4 k x 5 seeds
   assert (done["chunks"], done["chunks_done"], len(done["runs"])) == (20, 19, 20)

@@ -20,6 +20,7 @@ from cgail_jax.data import demos, experts
 from cgail_jax.envs import nonfinite
 from cgail_jax.host import build, cli, expert_run, rundir, runner
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 from cgail_jax.normalization import RunningStats, exact_if_all, masked_mean
 from cgail_jax.ppo import PPO, Transition
 from test_train_expert import load_script
@@ -238,11 +239,11 @@ def test_the_guard_changes_nothing_on_a_task_whose_steps_are_all_finite():
   # flags (a built-in task's metrics.csv is unchanged but for the count's column: checked
   # by hand on hopper's and pointmass's smoke runs); these tests compile with cheaper flags,
   # under which the guard's selects change how XLA fuses, and so the last bits.
-  cfg = RunConfig(env="pointmass", preset="smoke", algo="airl")
+  cfg = resolve(RunConfig(env="pointmass", preset="smoke", algo="airl"))
   expert = demos.load("pointmass").replace(meta={})
   runs = []
   for guard in (False, True):
-    _, train_env = envs.make_eval_and_train("pointmass", cfg.train_fixed_horizon(), guard)
+    _, train_env = envs.make_eval_and_train("pointmass", cfg.fixed_horizon, guard)
     alg = build.build(cfg, train_env, expert)
     sweep = runner.place_sweep(alg, [alg.hparams(1.0)], [0], expert, 1)
     chunk = runner.chunk_program(alg, 2)

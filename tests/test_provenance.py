@@ -13,7 +13,8 @@ import subprocess
 import pytest
 
 from cgail_jax import provenance
-from cgail_jax.host import build
+from cgail_jax.host import records
+from cgail_jax.host.settings import resolve
 from paper import programs
 
 needs_git = pytest.mark.skipif(shutil.which("git") is None, reason="git is not installed")
@@ -95,7 +96,7 @@ def test_every_program_of_a_task_shares_its_recipe_hash(env):
   under the same demos, evaluation and seeds: one hash; another evaluation, another. The
   warm-started program runs another recipe (BC's policy to start): its own hash."""
   def hashes(args):
-    return {p.name: provenance.json_hash(build.conditions_record(p.config))
+    return {p.name: provenance.json_hash(records.conditions_record(resolve(p.config)))
             for p in programs.plan(args)}
   same = hashes(programs.Args(env=env))
   warm = same.pop("cgail_warm")

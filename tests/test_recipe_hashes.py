@@ -8,8 +8,9 @@ purpose, and this table with it."""
 import pytest
 
 from cgail_jax import provenance, recipes
-from cgail_jax.host import build
+from cgail_jax.host import records
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 
 ADVERSARIAL = ("gail", "cgail", "airl")
 # Flags that override single fields of a recipe, on Hopper's and on the warm Ant's.
@@ -49,11 +50,10 @@ CASES = _cases()
 
 def hashes_of(flags: dict) -> tuple[str, str, str]:
   """(recipe_hash, the hash of config.json's ``args``, of its ``recipe``), 16 hex digits."""
-  cfg = RunConfig(**flags)
-  cfg.validate()
-  return (provenance.json_hash(build.conditions_record(cfg))[:16],  # run_hashes' recipe_hash
-          provenance.json_hash(build.config_record(cfg))[:16],
-          provenance.json_hash(build.recipe_record(cfg))[:16])
+  s = resolve(RunConfig(**flags))
+  return (provenance.json_hash(records.conditions_record(s))[:16],  # run_hashes' recipe_hash
+          provenance.json_hash(records.args_record(s))[:16],
+          provenance.json_hash(records.recipe_record(s))[:16])
 
 
 PINNED = {

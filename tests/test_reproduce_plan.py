@@ -36,7 +36,9 @@ def test_plan_shares_one_program_for_gail_and_cgail(tmp_path):
 @pytest.mark.parametrize("env", ["ant", "halfcheetah", "walker2d", "hopper", "swimmer", TASK])
 def test_the_warm_program_is_the_cgail_program_started_from_bc(tmp_path, env):
   from cgail_jax import recipes
-  from cgail_jax.host import build
+  from cgail_jax.host.config import RunConfig
+  from cgail_jax.host.settings import resolve
+  recipe = lambda flags: resolve(flags).imitation
   args = reproduce.Args(env=env, runs_dir=tmp_path / "runs")
   programs = {p.name: p for p in reproduce.plan(args)}
   scratch, warm = programs["cgail"].config, programs["cgail_warm"].config
@@ -44,17 +46,16 @@ def test_the_warm_program_is_the_cgail_program_started_from_bc(tmp_path, env):
       "cgail_warm_k0.1", "cgail_warm_k1", "cgail_warm_k10", "gail_warm"]
   assert (warm.algo, warm.k, warm.seeds, warm.seed) == (scratch.algo, scratch.k, 5, 0)
   assert (warm.chunks, warm.eval_episodes) == (scratch.chunks, scratch.eval_episodes)
-  resolved = build.imitation_recipe(warm)
-  assert build.imitation_recipe(scratch).init_from_bc == 0
+  resolved = recipe(warm)
+  assert recipe(scratch).init_from_bc == 0
   if env in recipes.WARM_START:  # the task's warm recipe as run.py --recipe warm runs it
-    assert warm.recipe == "warm" and resolved == build.imitation_recipe(
-        build.RunConfig(env=env, recipe="warm"))
+    assert warm.recipe == "warm" and resolved == recipe(RunConfig(env=env, recipe="warm"))
   else:  # its own recipe, warm-started with the same BC steps
     assert warm.recipe == "scratch" and resolved == dataclasses.replace(
-        build.imitation_recipe(scratch), init_from_bc=recipes.WARM_BC_STEPS)
+        recipe(scratch), init_from_bc=recipes.WARM_BC_STEPS)
   assert resolved.init_from_bc == recipes.WARM_BC_STEPS > 0
   args = dataclasses.replace(args, warm_bc_steps=300)
-  assert build.imitation_recipe(reproduce.plan(args)[1].config).init_from_bc == 300
+  assert recipe(reproduce.plan(args)[1].config).init_from_bc == 300
 
 
 def test_policy_min_std_reaches_every_program(tmp_path):
@@ -70,6 +71,7 @@ def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(
                                                                                monkeypatch):
   import dataclasses
   from cgail_jax import recipes
+  from cgail_jax.host.settings import resolve
   monkeypatch.setitem(recipes.IMITATION, "halfcheetah", dataclasses.replace(
       recipes.IMITATION["halfcheetah"], matmul_precision="highest"))
   assert recipes.IMITATION[TASK].matmul_precision is None
@@ -81,7 +83,7 @@ def test_every_program_of_a_task_runs_at_its_imitation_recipes_matmul_precision(
     assert [p.name for p in programs] == ["cgail", "cgail_warm", "airl", "bc", "dagger"]
     # BC's and DAgger's too, which run.py alone leaves at JAX's own setting; the warm
     # program at its own recipe's
-    assert [p.config.run_matmul_precision() for p in programs] == [want, warm] + [want] * 3
+    assert [resolve(p.config).matmul_precision for p in programs] == [want, warm] + [want] * 3
 
 
 def test_deadline_cuts_each_program_to_its_share_of_the_time_left(tmp_path):

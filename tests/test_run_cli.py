@@ -5,8 +5,9 @@ from pathlib import Path
 import pytest
 import tyro
 
-from cgail_jax.host import cli, build, runner, rundir
+from cgail_jax.host import cli, records, runner, rundir
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 
 ROOT = Path(__file__).resolve().parent.parent
 HOPPER_DEMOS = ROOT / "data" / "demos" / "hopper.npz"
@@ -120,35 +121,34 @@ def test_device_description_says_a_matmul_precision_the_user_set():
 
 def test_policy_min_std_reaches_ppo_and_bc_warm_start():
   from cgail_jax.baselines import BCConfig
+  ppo = lambda **kw: resolve(RunConfig(**kw)).imitation.ppo
   # the floor is the recipe's (Hopper's 0.2, Ant's 1e-3) unless the flag gives one
-  assert build.ppo_setup(RunConfig(env="ant"))[0].policy_min_std == 1e-3
-  assert build.ppo_setup(RunConfig(env="hopper"))[0].policy_min_std == 0.2
-  assert build.ppo_setup(RunConfig(env="ant", policy_min_std=0.05))[0].policy_min_std == 0.05
-  ppo_cfg = build.ppo_setup(RunConfig(env="hopper", policy_min_std=0.2))[0]
+  assert ppo(env="ant").policy_min_std == 1e-3
+  assert ppo(env="hopper").policy_min_std == 0.2
+  assert ppo(env="ant", policy_min_std=0.05).policy_min_std == 0.05
+  ppo_cfg = ppo(env="hopper", policy_min_std=0.2)
   assert ppo_cfg.policy_min_std == 0.2
   assert BCConfig.from_ppo(ppo_cfg).policy_min_std == 0.2
   assert ppo_cfg.policy_init_std is None
-  ppo_cfg = build.ppo_setup(RunConfig(env="hopper", policy_min_std=0.2,
-                                       policy_init_std=0.69))[0]
+  ppo_cfg = ppo(env="hopper", policy_min_std=0.2, policy_init_std=0.69)
   assert (ppo_cfg.policy_init_std, BCConfig.from_ppo(ppo_cfg).policy_init_std) == (0.69, 0.69)
 
 
 def test_bc_and_dagger_keep_the_experts_std_floor_unless_told():
-  hopper = build.ppo_setup(RunConfig(env="hopper"))[0]  # the imitation recipe's floor, 0.2
-  for algo in ("bc", "dagger"):
-    assert build.bc_policy(RunConfig(env="hopper", algo=algo), hopper).policy_min_std == 1e-3
-    told = RunConfig(env="hopper", algo=algo, policy_min_std=0.3)
-    assert build.bc_policy(told, build.ppo_setup(told)[0]).policy_min_std == 0.3
+  bc_floor = lambda **kw: resolve(RunConfig(env="hopper", **kw)).bc_policy.policy_min_std
+  for algo in ("bc", "dagger"):  # not the imitation recipe's floor, 0.2
+    assert bc_floor(algo=algo) == 1e-3
+    assert bc_floor(algo=algo, policy_min_std=0.3) == 0.3
   # a GAIL warm start fits the generator's own policy
-  assert build.bc_policy(RunConfig(env="hopper", algo="gail"), hopper).policy_min_std == 0.2
+  assert bc_floor(algo="gail") == 0.2
 
 
 def test_every_default_recipe_starts_from_a_fresh_policy():
   from cgail_jax import recipes
   for env in recipes.IMITATION:  # the policy's parameters and input statistics its own
-    recipe = build.imitation_recipe(RunConfig(env=env))
-    assert recipe.init_from_bc == 0 and recipe.ppo.normalize_observations, env
-    assert build.config_record(RunConfig(env=env))["recipe"] == "scratch"
+    s = resolve(RunConfig(env=env))
+    assert s.imitation.init_from_bc == 0 and s.imitation.ppo.normalize_observations, env
+    assert records.args_record(s)["recipe"] == "scratch"
 
 
 def test_a_recipe_penalty_weight_has_its_penalty_built():
@@ -163,26 +163,26 @@ def test_a_recipe_penalty_weight_has_its_penalty_built():
 def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
   from cgail_jax import recipes
   for env in ("halfcheetah", "walker2d"):
-    recipe = build.imitation_recipe(RunConfig(env=env, recipe="warm"))
+    recipe = resolve(RunConfig(env=env, recipe="warm")).imitation
     assert recipe == recipes.WARM_START[env] and recipe.init_from_bc == 100_000
     assert not recipe.ppo.normalize_observations  # BC's input statistics kept
-    told = RunConfig(env=env, recipe="warm", init_from_bc=7, policy_delay=3)
-    recipe = build.imitation_recipe(told)
-    assert (recipe.init_from_bc, recipe.hparams.ppo.policy_delay) == (7, 3)
+    told = resolve(RunConfig(env=env, recipe="warm", init_from_bc=7, policy_delay=3))
+    assert (told.imitation.init_from_bc, told.imitation.hparams.ppo.policy_delay) == (7, 3)
     # config.json's args and recipe write the values the run used
-    assert {k: build.config_record(told)[k] for k in ("init_from_bc", "policy_delay")} == {
+    assert {k: records.args_record(told)[k] for k in ("init_from_bc", "policy_delay")} == {
         "init_from_bc": 7, "policy_delay": 3}
-    assert build.recipe_record(told)["init_from_bc"] == 7
-    assert build.config_record(RunConfig(env=env, recipe="warm"))["init_from_bc"] == 100_000
+    assert records.recipe_record(told)["init_from_bc"] == 7
+    warm = resolve(RunConfig(env=env, recipe="warm"))
+    assert records.args_record(warm)["init_from_bc"] == 100_000
     # --init-from-bc alone warm-starts the scratch recipe, whose PPO merges its statistics
-    alone = build.imitation_recipe(RunConfig(env=env, init_from_bc=7))
+    alone = resolve(RunConfig(env=env, init_from_bc=7)).imitation
     assert alone.init_from_bc == 7 and alone.ppo.normalize_observations
   # --preset smoke keeps a warm start but makes it tiny; BC fits the demos' statistics
   # whatever PPO's normalize_observations says (PPO then keeps or updates them)
   from cgail_jax.baselines import BCConfig
   for kind, table in (("scratch", recipes.IMITATION), ("warm", recipes.WARM_START)):
     for env in table:
-      smoke = build.imitation_recipe(RunConfig(env=env, preset="smoke", recipe=kind))
+      smoke = resolve(RunConfig(env=env, preset="smoke", recipe=kind)).imitation
       assert smoke.init_from_bc == (recipes.SMOKE_BC_STEPS if kind == "warm" else 0)
       assert BCConfig.from_ppo(table[env].ppo).normalize_observations
   for bad, flag in ((dict(init_from_bc=-1), "--init-from-bc"),
@@ -190,34 +190,60 @@ def test_warm_start_and_policy_delay_are_the_recipes_unless_told():
                     (dict(recipe="warm"), "hopper has no warm-started recipe"),
                     (dict(recipe="warm", env="ant", algo="bc"), "bc has no adversarial")):
     with pytest.raises(ValueError, match=flag):
-      RunConfig(**{"env": "hopper", **bad}).validate()
+      resolve(RunConfig(**{"env": "hopper", **bad}))
 
 
-def test_a_record_from_before_the_warm_start_settings_reads_as_without_them():
+def old_record(flags: RunConfig, drop_args=(), drop_recipe=()) -> dict:
+  """A config.json as an older commit wrote it: without the format, ``drop_args`` and the
+  recipe's ``drop_recipe`` (paths of keys), as JSON holds it."""
   import json
+  s = resolve(flags)
+  config = json.loads(json.dumps({"args": records.args_record(s),
+                                  "recipe": records.recipe_record(s)}, default=str))
+  for key in drop_args:
+    del config["args"][key]
+  for path in drop_recipe:
+    node = config["recipe"]
+    for key in path[:-1]:
+      node = node[key]
+    del node[path[-1]]
+  return config
+
+
+def test_migrate_reads_a_record_from_before_the_warm_start_settings_as_without_them():
+  added = [("hparams", "ppo", "policy_delay"), ("init_from_bc",), ("matmul_precision",),
+           ("adversarial", "disc_input")]
   for env, kind, changed in (("hopper", "scratch", []),
                              ("ant", "warm", ["init_from_bc: 0 -> 100000"]),
                              ("halfcheetah", "warm", ["init_from_bc: 0 -> 100000",
                                                       "matmul_precision: None -> 'highest'"])):
-    cfg = RunConfig(env=env, recipe=kind)
-    old = json.loads(json.dumps(build.recipe_record(cfg), default=str))
-    del old["hparams"]["ppo"]["policy_delay"], old["init_from_bc"], old["matmul_precision"]
-    del old["adversarial"]["disc_input"]
-    assert build.recipe_changes(cfg, old) == changed
+    flags = RunConfig(env=env, recipe=kind)
+    migrated = records.migrate(old_record(flags, drop_recipe=added))
+    assert migrated["format"] == records.FORMAT
+    assert records.recipe_changes(resolve(flags), migrated["recipe"]) == changed
+  # what a record holds is kept: a recorded recipe the settings added since do not replace
+  whole = old_record(RunConfig(env="ant", recipe="warm"))
+  assert records.migrate(whole) == {**whole, "format": records.FORMAT}
+  assert records.migrate(records.migrate(whole)) == records.migrate(whole)
 
 
-def test_a_record_from_before_recipe_kinds_resumes_under_the_recipe_that_made_it():
+def test_migrate_reads_a_record_from_before_recipe_kinds_as_the_recipe_that_made_it():
   for env, algo, warm, kind in (("walker2d", "cgail", 100_000, "warm"),
                                 ("walker2d", "cgail", 0, "scratch"),
                                 ("hopper", "gail", 100_000, "scratch"),
                                 ("ant", "bc", 100_000, "scratch")):
-    record = build.config_record(RunConfig(env=env, algo=algo))
-    del record["recipe"]
-    record["init_from_bc"] = warm
-    assert build.from_record(record).recipe == kind, (env, algo, warm)
-  record = build.config_record(RunConfig(env="ant", recipe="warm"))
-  record["init_from_bc"] = 0  # a record that names its recipe keeps it
-  assert build.from_record(record).recipe == "warm"
+    config = old_record(RunConfig(env=env, algo=algo), drop_args=["recipe"])
+    config["args"]["init_from_bc"] = warm
+    assert records.flags_from(config).recipe == kind, (env, algo, warm)
+  config = old_record(RunConfig(env="ant", recipe="warm"))
+  config["args"]["init_from_bc"] = 0  # a record that names its recipe keeps it
+  assert records.flags_from(config).recipe == "warm"
+
+
+def test_migrate_refuses_a_record_of_a_newer_format():
+  with pytest.raises(rundir.RunError, match=r"format 2, newer than this code's 1: use the "
+                     r"commit it names, abc"):
+    records.migrate({"format": records.FORMAT + 1, "commit": "abc", "args": {}})
 
 
 def test_matmul_precision_is_the_recipes_for_the_adversarial_learners_unless_told():
@@ -227,14 +253,14 @@ def test_matmul_precision_is_the_recipes_for_the_adversarial_learners_unless_tol
                           ("hopper", "cgail", None), ("halfcheetah", "bc", None),
                           ("halfcheetah", "dagger", None)):
     kind = "warm" if env == "halfcheetah" and algo not in ("bc", "dagger") else "scratch"
-    cfg = RunConfig(env=env, algo=algo, recipe=kind)
-    assert cfg.run_matmul_precision() == want, (env, algo)
-    assert build.config_record(cfg)["matmul_precision"] == want
-  told = RunConfig(env="halfcheetah", recipe="warm", matmul_precision="default")
-  assert told.run_matmul_precision() == "default"
-  assert build.recipe_record(told)["matmul_precision"] == "default"
-  assert RunConfig(env="hopper", algo="bc", matmul_precision="high").run_matmul_precision() \
-      == "high"
+    s = resolve(RunConfig(env=env, algo=algo, recipe=kind))
+    assert s.matmul_precision == want, (env, algo)
+    assert records.args_record(s)["matmul_precision"] == want
+  told = resolve(RunConfig(env="halfcheetah", recipe="warm", matmul_precision="default"))
+  assert told.matmul_precision == "default"
+  assert records.recipe_record(told)["matmul_precision"] == "default"
+  assert resolve(RunConfig(env="hopper", algo="bc", matmul_precision="high")
+                 ).matmul_precision == "high"
   with pytest.raises(ValueError, match=r"--matmul-precision must be one of default, high, "
                      r"highest, got 'tf32'"):
     RunConfig(env="hopper", matmul_precision="tf32").validate()

@@ -11,8 +11,9 @@ import orbax.checkpoint as ocp
 import pytest
 from PIL import Image
 
-from cgail_jax.host import cli, build, curves, runner, rundir
+from cgail_jax.host import cli, build, curves, records, runner, rundir
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 
 SMALL = dict(env="pointmass", algo="cgail", k="0,1", num_envs=16, eval_episodes=4)
 
@@ -67,13 +68,13 @@ def test_curves_are_redrawn_after_every_chunk_when_the_interval_is_zero(two_chun
 
 
 def test_a_resume_under_changed_recipes_is_refused_naming_what_changed(two_chunks):
-  cfg = RunConfig(**SMALL)
-  recorded = json.loads(json.dumps(build.recipe_record(cfg)))  # as config.json holds it
-  assert build.recipe_changes(cfg, recorded) == []
+  cfg = resolve(RunConfig(**SMALL))
+  recorded = json.loads(json.dumps(records.recipe_record(cfg)))  # as config.json holds it
+  assert records.recipe_changes(cfg, recorded) == []
   lr, epochs = recorded["hparams"]["ppo"]["learning_rate"], recorded["ppo"]["num_epochs"]
   recorded["ppo"]["num_epochs"] += 1
   recorded["hparams"]["ppo"]["learning_rate"] = 0.5
-  assert build.recipe_changes(cfg, recorded) == [
+  assert records.recipe_changes(cfg, recorded) == [
       f"hparams.ppo.learning_rate: 0.5 -> {lr!r}", f"ppo.num_epochs: {epochs + 1} -> {epochs}"]
   # the run directory's recipe edited, as a later commit's recipes would differ
   out = two_chunks[3]
@@ -144,24 +145,25 @@ def test_bc_regularisation_flags_reach_bc_and_dagger():
   for algo in ("bc", "dagger"):
     cfg = RunConfig(env="pointmass", algo=algo, bc_entropy_weight=0.25, bc_l2_weight=0.5,
                     bc_learning_rate=2e-3, preset="smoke")
-    hp = build.build(cfg, raw, expert).hparams(0.0)
+    hp = build.build(resolve(cfg), raw, expert).hparams(0.0)
     bc_hp = hp if algo == "bc" else hp.bc
     assert (bc_hp.learning_rate, bc_hp.entropy_weight, bc_hp.l2_weight) == (2e-3, 0.25, 0.5)
 
 
 def test_bc_settings_default_per_task_and_flags_win():
   lr_batch = lambda **kw: (lambda r: (r.learning_rate, r.batch_size))(
-      RunConfig(**kw).bc_recipe())
+      resolve(RunConfig(**kw)).bc)
   assert lr_batch(env="hopper") == (1e-3, 256)
   assert lr_batch(env="halfcheetah") == (8.1e-3, 64)
   assert lr_batch(env="halfcheetah", bc_learning_rate=1e-3) == (1e-3, 64)
   assert lr_batch(env="halfcheetah", bc_batch_size=256) == (8.1e-3, 256)
-  record = build.config_record(RunConfig(env="halfcheetah", algo="bc"))
+  record = records.args_record(resolve(RunConfig(env="halfcheetah", algo="bc")))
   assert (record["bc_learning_rate"], record["bc_batch_size"]) == (8.1e-3, 64)
   from cgail_jax import envs
   from cgail_jax.data import demos
   cfg = RunConfig(env="pointmass", algo="bc", preset="smoke")  # the default entry reaches BC
-  alg = build.build(cfg, envs.make("pointmass"), demos.load("pointmass").replace(meta={}))
+  alg = build.build(resolve(cfg), envs.make("pointmass"),
+                    demos.load("pointmass").replace(meta={}))
   assert alg.hparams(0.0).learning_rate == 1e-3
 
 
@@ -173,11 +175,12 @@ def test_dagger_buffer_keeps_the_demonstrations_over_more_rounds_than_the_recipe
   from cgail_jax.data import demos
   expert = demos.load("pointmass").replace(meta={})
   raw = envs.make("pointmass")
-  probe = build.build(RunConfig(env="pointmass", algo="dagger", preset="smoke"), raw, expert)
+  probe = build.build(resolve(RunConfig(env="pointmass", algo="dagger", preset="smoke")), raw,
+                      expert)
   rounds = 25
   cfg = RunConfig(env="pointmass", algo="dagger", preset="smoke", chunks=1,
                   total_steps=rounds * probe.steps_per_step)
-  alg = build.build(cfg, raw, expert)
+  alg = build.build(resolve(cfg), raw, expert)
   hp = alg.hparams(0.0).as_arrays()
   state = alg.init(jax.random.PRNGKey(0), expert)
   step = jax.jit(lambda s, k: alg.step(hp, s, k, expert))
@@ -195,7 +198,7 @@ def test_a_chunk_hands_the_state_back_laid_out_and_typed_as_it_took_it():
   from cgail_jax.data import demos
   cfg = RunConfig(env="pointmass", algo="cgail", k="0,10", preset="smoke")
   expert = demos.load("pointmass").replace(meta={})
-  alg = build.build(cfg, envs.make("pointmass"), expert)
+  alg = build.build(resolve(cfg), envs.make("pointmass"), expert)
   sweep = runner.place_sweep(alg, [alg.hparams(k) for k in (0.0, 10.0)], [0, 1], expert, 1)
   chunk = runner.chunk_program(alg, 1, sweep)
   keys = jax.vmap(jax.random.split)(sweep.keys)[:, 1]

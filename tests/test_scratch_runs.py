@@ -7,7 +7,8 @@ import json
 import pytest
 
 from cgail_jax import envs
-from cgail_jax.host import build
+from cgail_jax.host import records
+from cgail_jax.host.settings import resolve
 
 from conftest import ROOT
 
@@ -33,7 +34,8 @@ def test_each_run_is_the_issue_command_at_todays_default_recipe(run):
   assert args["alpha"] == "0" and args["init_from_bc"] == 0
   for flag in LEFT_TO_THE_RECIPE:
     assert args.get(flag) is None, flag
-  cfg = build.from_record(args)
-  assert build.recipe_changes(cfg, config["recipe"]) == [], run.name
+  recorded = records.migrate(config)
+  assert records.recipe_changes(resolve(records.flags_from(recorded)), recorded["recipe"]) == [], (
+      run.name)
   done = json.loads((run / "eval.json").read_text())
   assert done["chunks_done"] == done["chunks"] == args["chunks"]

@@ -13,8 +13,9 @@ import pytest
 
 from cgail_jax import envs, recipes
 from cgail_jax.data import demos, experts
-from cgail_jax.host import build, cli, runner
+from cgail_jax.host import cli, records, runner
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 from test_train_expert import ROOT, load_script
 
 TASK = "tests.user_env:make"
@@ -29,10 +30,9 @@ def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
   assert envs.recipe_task("tests.user_env:make_never_terminating") == "halfcheetah"
   assert envs.recipe_task("tests.user_env:make_walker_like") == "walker2d"
   assert envs.task_spec("tests.user_env:make_never_terminating").never_terminates
-  assert RunConfig(env=TASK).imitation_recipe() == recipes.IMITATION["hopper"]
-  assert RunConfig(env=TASK, recipe_from="swimmer").imitation_recipe() == (
-      recipes.IMITATION["swimmer"])
-  assert RunConfig(env=TASK, recipe_from="swimmer").bc_recipe() == recipes.BC["swimmer"]
+  assert resolve(RunConfig(env=TASK)).imitation == recipes.IMITATION["hopper"]
+  swimmer = resolve(RunConfig(env=TASK, recipe_from="swimmer"))
+  assert (swimmer.imitation, swimmer.bc) == (recipes.IMITATION["swimmer"], recipes.BC["swimmer"])
   assert envs.recipe_origin(TASK, "ant") == ("ant", "--recipe-from")
   # its files never take a shipped task's name
   assert envs.file_name(TASK) == "tests.user_env__make"
@@ -44,19 +44,20 @@ def test_spec_is_read_from_the_env_and_recipes_follow_the_rule():
 def test_an_env_asks_for_staggered_starts_and_the_flag_overrides_it():
   staggered = "tests.user_env:make_staggered"
   assert envs.task_spec(staggered).staggered_starts and not envs.task_spec(TASK).staggered_starts
-  on = build.imitation_recipe(RunConfig(env=staggered))
+  recipe = lambda **kw: resolve(RunConfig(**kw)).imitation
+  on = recipe(env=staggered)
   assert on == dataclasses.replace(recipes.IMITATION["halfcheetah"], ppo=dataclasses.replace(
       recipes.IMITATION["halfcheetah"].ppo, staggered_starts=True))
-  assert build.imitation_recipe(RunConfig(env=staggered, staggered_starts=False)) == (
-      recipes.IMITATION["halfcheetah"])
-  assert build.imitation_recipe(RunConfig(env="hopper", staggered_starts=True)).ppo == (
+  assert recipe(env=staggered, staggered_starts=False) == recipes.IMITATION["halfcheetah"]
+  assert recipe(env="hopper", staggered_starts=True).ppo == (
       dataclasses.replace(recipes.IMITATION["hopper"].ppo, staggered_starts=True))
   # the record says what ran: a resume reads it back, whatever the env says by then
-  assert build.config_record(RunConfig(env=staggered))["staggered_starts"] is True
-  assert build.config_record(RunConfig(env=TASK))["staggered_starts"] is False
-  old = build.config_record(RunConfig(env=staggered))
+  args = lambda env: records.args_record(resolve(RunConfig(env=env)))
+  assert args(staggered)["staggered_starts"] is True
+  assert args(TASK)["staggered_starts"] is False
+  old = args(staggered)
   del old["staggered_starts"]  # a record from before the setting: its envs started together
-  assert build.from_record(old).staggered_starts is False
+  assert records.flags_from({"args": old}).staggered_starts is False
 
 
 @pytest.mark.parametrize("name, message", [

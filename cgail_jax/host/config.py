@@ -1,4 +1,4 @@
-"""The typed configuration of ``experiments/run.py``; each field's docstring is its --help."""
+"""The flags of ``experiments/run.py``, typed; each field's docstring is its --help."""
 
 from __future__ import annotations
 
@@ -9,15 +9,18 @@ from typing import Annotated, Literal
 
 import tyro
 
-from cgail_jax import envs, recipes
+from cgail_jax import recipes
 
 ALGOS = ("gail", "cgail", "airl", "bc", "dagger")
 # A field whose docstring says its default: without this tyro adds "(default: None)" to it.
 DEFAULT_IN_DOC = tyro.conf.arg(help_behavior_hint="")
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class RunConfig:
+  """run.py's flags as given; ``settings.resolve`` makes them, with the task's recipes, the
+  run's ``Settings``."""
+
   env: str = "hopper"
   """Task: ant, halfcheetah, hopper, swimmer, walker2d, pointmass (a CPU-sized probe),
   playground:<Name> (MuJoCo Playground's, e.g. playground:CheetahRun) or module:factory (your
@@ -153,53 +156,6 @@ class RunConfig:
   def alphas(self) -> list[float]:
     return _numbers("alpha", self.alpha)
 
-  def train_fixed_horizon(self, recipe: "recipes.ImitationRecipe | None" = None) -> bool:
-    """Whether the training env is fixed-horizon: --fixed-horizon, else on for airl, the
-    recipe's (default: the task's) for gail and cgail, off for dagger."""
-    if self.fixed_horizon is not None:
-      return self.fixed_horizon
-    if self.algo in ("gail", "cgail"):
-      return (recipe or self.imitation_recipe()).fixed_horizon
-    return self.algo == "airl"
-
-  def train_normalize_reward(self, recipe: "recipes.ImitationRecipe | None" = None) -> bool:
-    """Whether PPO sees the standardised reward: --normalize-reward, else on for airl, the
-    recipe's (default: the task's) for gail and cgail."""
-    if self.normalize_reward is not None:
-      return self.normalize_reward
-    if self.algo in ("gail", "cgail"):
-      return (recipe or self.imitation_recipe()).adversarial.normalize_reward
-    return self.algo == "airl"
-
-  def run_matmul_precision(self, recipe: "recipes.ImitationRecipe | None" = None
-                           ) -> str | None:
-    """JAX's matmul precision for the run: --matmul-precision, else the recipe's (default:
-    the task's) for gail, cgail and airl; None: JAX's own setting."""
-    if self.matmul_precision is not None:
-      return self.matmul_precision
-    if self.algo in ("gail", "cgail", "airl"):
-      return (recipe or self.imitation_recipe()).matmul_precision
-    return None
-
-  def imitation_recipe(self) -> "recipes.ImitationRecipe":
-    """The task's adversarial recipe of kind --recipe, before the other flags."""
-    return recipes.imitation(self.recipe_task(), self.recipe)
-
-  def recipe_task(self) -> str:
-    """The built-in task whose recipes this task trains with (``envs.recipe_origin``)."""
-    return envs.recipe_task(self.env, self.recipe_from)
-
-  def bc_recipe(self) -> recipes.BCRecipe:
-    """BC's (and DAgger's) settings: the task's ``recipes.BC`` entry, under the flags."""
-    flags = {"learning_rate": self.bc_learning_rate, "batch_size": self.bc_batch_size,
-             "entropy_weight": self.bc_entropy_weight, "l2_weight": self.bc_l2_weight}
-    return dataclasses.replace(recipes.BC[self.recipe_task()],
-                               **{k: v for k, v in flags.items() if v is not None})
-
-  def generator_control(self) -> bool:
-    """Whether u2 is built: some alpha != 0 (alpha = 0 alone runs the program as before)."""
-    return any(a != 0 for a in self.alphas())
-
   def validate(self) -> None:
     if self.algo not in ALGOS:
       raise ValueError(f"unknown algorithm {self.algo!r}; valid: {', '.join(ALGOS)}")
@@ -211,7 +167,7 @@ class RunConfig:
     ks = self.ks()
     if self.algo == "gail" and any(v != 0 for v in ks):
       raise ValueError("--algo gail is k = 0; use --algo cgail for k > 0")
-    if self.generator_control() and self.algo != "cgail":
+    if any(a != 0 for a in self.alphas()) and self.algo != "cgail":
       raise ValueError(f"--alpha {self.alpha}: the generator controller runs with "
                        f"--algo cgail only (got --algo {self.algo}); use --alpha 0")
     for name in ("seeds", "chunks", "eval_episodes", "eval_points", "disc_updates",

@@ -20,9 +20,9 @@ import numpy as np
 from cgail_jax import envs, evaluation, recipes
 from cgail_jax.envs import nonfinite
 from cgail_jax.data import experts
-from cgail_jax.host import build as build_lib
-from cgail_jax.host import cli, interrupts, loop, rundir, runner
+from cgail_jax.host import cli, interrupts, loop, records, rundir, runner
 from cgail_jax.host.config import DEFAULT_IN_DOC
+from cgail_jax.host.settings import announce_recipe_from, check_num_envs
 from cgail_jax.ppo import PPO, PPOConfig, scan_steps
 
 SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "train_expert.py"
@@ -109,7 +109,7 @@ def build(args: Args):
     config = dataclasses.replace(
         config, advantages_per_epoch=args.advantages == "epoch",
         advantages_per_minibatch=args.advantages == "minibatch")
-  build_lib.check_num_envs(config, args.num_envs is not None)
+  check_num_envs(config, args.num_envs is not None)
   config.validate()
   overrides = {k: getattr(args, k) for k in
                ("learning_rate", "entropy_cost", "discount", "reward_scale")
@@ -163,12 +163,12 @@ def main(args: Args) -> None:
               "ppo_hparams": dataclasses.asdict(hparams),
               "iterations_per_chunk": iters, "commit": commit,
               "device": cli.device_description(),
-              **build_lib.recipe_from_record(args.env, args.recipe_from)}
+              **records.recipe_from_record(args.env, args.recipe_from)}
     run = rundir.RunDir.create(out, record, force=args.force)
   resume_args = (["--save-expert", str(args.save_expert)] if args.save_expert else []) + (
       ["--force"] if args.force and args.save_expert else [])
   resume_command = runner.announce(run, SCRIPT, *resume_args)
-  build_lib.announce_recipe_from(args.env, args.recipe_from)
+  announce_recipe_from(args.env, args.recipe_from)
 
   raw_env = envs.make(args.env, args.solver)
   ppo = PPO.create(config, envs.wrap_for_training(raw_env, spec.episode_length),

@@ -25,14 +25,11 @@ import numpy as np
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
 from cgail_jax.envs import nonfinite
-from cgail_jax.host import cli, interrupts, loop, rundir, sharding
-from cgail_jax.host.build import (Algorithm, announce_recipe_from, build, check_demos,
-                                  check_num_envs, config_record, from_record,
-                                  imitation_recipe, matmul_precision, ppo_setup,
-                                  recipe_changes, recipe_from_record, recipe_record,
-                                  run_hashes)
+from cgail_jax.host import cli, interrupts, loop, records, rundir, sharding
+from cgail_jax.host.build import Algorithm, build, check_demos
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import Settings, announce_recipe_from, check_num_envs, resolve
 from cgail_jax.ppo import scan_steps
 
 RUN_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "run.py"
@@ -64,28 +61,12 @@ def warm_start_record(run_dir: rundir.RunDir, means, norm, labels, episodes: int
 DISTRIBUTED_FLAGS = ("distributed", "coordinator_address", "num_processes", "process_id")
 
 
-def run_grid(cfg: RunConfig) -> list[tuple[float, float, int]]:
-  """Every run's (k, alpha, seed), seeds innermost."""
-  ks = cfg.ks() if cfg.algo in ("cgail", "airl") else [0.0]
-  alphas = cfg.alphas() if cfg.generator_control() else [0.0]
-  return [(k, a, cfg.seed + j) for k in ks for a in alphas for j in range(cfg.seeds)]
-
-
-def grid(cfg: RunConfig) -> list[tuple[float, int]]:
-  """Every run's (k, seed): ``run_grid`` without alpha."""
-  return [(k, s) for k, _, s in run_grid(cfg)]
-
-
-def run_label(k: float, alpha: float, seed: int, with_alpha: bool) -> str:
-  return f"k={k:g},alpha={alpha:g},seed={seed}" if with_alpha else f"k={k:g},seed={seed}"
-
-
-def warn_outside_theory(cfg: RunConfig) -> None:
+def warn_outside_theory(s: Settings) -> None:
   """One stderr line when a (k, alpha != 0) lies outside Assumption 4.1."""
-  if not cfg.generator_control():
+  if not s.generator_control:
     return
-  lam = ppo_setup(cfg)[1].entropy_cost
-  points = sorted({(k, a) for k, a, _ in run_grid(cfg)})
+  lam = s.imitation.hparams.ppo.entropy_cost
+  points = sorted({(k, a) for k, a, _ in s.runs})
   message = gc.region_warning(points, float(lam))
   if message and sharding.is_main():
     print(f"warning: {message}", file=sys.stderr)
@@ -93,13 +74,6 @@ def warn_outside_theory(cfg: RunConfig) -> None:
 
 def stack(trees):
   return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
-
-
-def solver_record(task: str) -> dict | None:
-  """The MJX solver settings ``task`` trains under (``envs.make``'s "tuned"; None for a
-  task MJX does not simulate): config.json keeps them, as TUNED may move."""
-  settings = envs.solver_lib.resolve(task, "tuned")
-  return settings.as_dict() if settings is not None else None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -197,50 +171,47 @@ def run(cfg: RunConfig) -> Path:
   interrupts.forget()  # a script's earlier run (reproduce.py runs several) is not this one
   if cfg.distributed:  # before anything touches a device
     sharding.initialize(cfg.coordinator_address, cfg.num_processes, cfg.process_id)
-  resume = cfg.resume
+  resume, recorded = cfg.resume, None
   if resume is not None:
     run_dir = rundir.RunDir.open(resume)
+    recorded = records.migrate(run_dir.config)  # as today's code would have written it
     cluster = {k: getattr(cfg, k) for k in DISTRIBUTED_FLAGS}  # this process's own
-    cfg = dataclasses.replace(from_record(run_dir.config["args"]), resume=resume,
+    cfg = dataclasses.replace(records.flags_from(recorded), resume=resume,
                               max_seconds=cfg.max_seconds, **cluster)
-    recorded = run_dir.config.get("recipe")  # absent: a run from before it was recorded
-    changed = (recipe_changes(cfg, recorded)
-               if recorded and cfg.algo in ("gail", "cgail", "airl") else [])
-    if changed:
-      raise rundir.RunError(
-          f"{resume}: the imitation recipe changed since this run started ({changed[0]}"
-          f"{f' and {len(changed) - 1} more' if len(changed) > 1 else ''}); resume it at "
-          f"its commit, {run_dir.config.get('commit', 'in config.json')}")
-  cfg.validate()
-  spec = envs.task_spec(cfg.env)
-  made_by = {"commit": commit, "hashes": run_hashes(cfg)}  # this session's, as the commit
+  s = resolve(cfg)
+  changed = (records.recipe_changes(s, recorded.get("recipe"))
+             if recorded is not None and s.adversarial else [])
+  if changed:
+    raise rundir.RunError(
+        f"{resume}: the imitation recipe changed since this run started ({changed[0]}"
+        f"{f' and {len(changed) - 1} more' if len(changed) > 1 else ''}); resume it at "
+        f"its commit, {recorded.get('commit', 'in config.json')}")
+  made_by = {"commit": commit, "hashes": records.run_hashes(s)}  # this session's, as commit
   # traced under it, so every program of the run (BC warm start, chunks, evaluations) has it
-  with matmul_precision(cfg.run_matmul_precision()):
-    return _train(cfg, spec, run_dir if resume is not None else None, made_by, began)
+  with s.precision():
+    return _train(s, run_dir if resume is not None else None, made_by, began)
 
 
-def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, made_by: dict,
-           began: float) -> Path:
-  """``run``'s training of a validated ``cfg`` on task ``spec``: into ``run_dir`` when
-  resuming, else into a new one; ``made_by``: the session's commit and ``run_hashes``,
-  which config.json (the first session's) and eval.json (the last's) record; ``began``: the
-  run's start, which --max-seconds counts from."""
+def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: float) -> Path:
+  """``run``'s training of the resolved ``s``: into ``run_dir`` when resuming, else into a
+  new one; ``made_by``: the session's commit and ``run_hashes``, which config.json (the
+  first session's) and eval.json (the last's) record; ``began``: the run's start, which
+  --max-seconds counts from."""
+  cfg, spec = s.flags, s.spec
   resume = cfg.resume
   if resume is None and cfg.out is not None:
     rundir.check_creatable(cfg.out, "--out")
-  if cfg.algo in ("gail", "cgail", "airl"):
-    check_num_envs(imitation_recipe(cfg).ppo, cfg.num_envs is not None)
-  warn_outside_theory(cfg)
-  announce_recipe_from(cfg.env, cfg.recipe_from, cfg.train_fixed_horizon())
+  if s.adversarial:
+    check_num_envs(s.imitation.ppo, cfg.num_envs is not None)
+  warn_outside_theory(s)
+  announce_recipe_from(cfg.env, cfg.recipe_from, s.fixed_horizon)
   check_demos(cfg.env, spec, cfg.demos)
   expert_data = demos.load(cfg.env, cfg.demos)
   meta = expert_data.meta
   expert_data = expert_data.replace(meta={})  # static fields must be hashable under jit
-  raw_env, train_env = envs.make_eval_and_train(cfg.env, cfg.train_fixed_horizon())
-  alg = build(cfg, train_env, expert_data)
-  pairs = run_grid(cfg)
-  with_alpha = cfg.generator_control()
-  labels = [run_label(k, a, s, with_alpha) for k, a, s in pairs]
+  raw_env, train_env = envs.make_eval_and_train(cfg.env, s.fixed_horizon)
+  alg = build(s, train_env, expert_data)
+  pairs, labels = s.runs, s.labels
   total = cfg.total_steps or alg.default_total
   iters = loop.iterations_per_chunk(total, alg.steps_per_step, cfg.chunks)
   steps_per_chunk = iters * alg.steps_per_step
@@ -252,19 +223,12 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     if out is None:  # on several hosts process 0's clock names it, or each would pick its own
       stamp = cli.timestamp(float(sharding.broadcast(np.float64(time.time()))))
       out = Path("runs") / f"{envs.file_name(cfg.env)}-{cfg.algo}-{stamp}"
-    run_dir = rundir.RunDir.create(out, {
-        "args": config_record(cfg), "recipe": recipe_record(cfg), "runs": labels,
-        "iterations_per_chunk": iters,
-        "observation_size": spec.observation_size, "action_size": spec.action_size,
-        "demos": str(demos.demo_path(cfg.env, cfg.demos)), **made_by,
-        "devices": num_devices, "fixed_horizon": cfg.train_fixed_horizon(),
-        "normalize_reward": cfg.train_normalize_reward(),
-        "solver": solver_record(cfg.env), **recipe_from_record(cfg.env, cfg.recipe_from),
-        "device": cli.device_description()}, force=cfg.force)
+    run_dir = rundir.RunDir.create(out, records.config_record(
+        s, made_by=made_by, iterations_per_chunk=iters, devices=num_devices), force=cfg.force)
   resume_command = announce(run_dir, RUN_SCRIPT)
 
   sweep = place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],
-                      [s for _, _, s in pairs], expert_data, num_devices)
+                      [seed for _, _, seed in pairs], expert_data, num_devices)
   hparams, state, keys, expert_data = sweep.hparams, sweep.state, sweep.keys, sweep.expert_data
 
   chunk = chunk_program(alg, iters, sweep)
@@ -302,8 +266,7 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
     evaluate.last = (returns, norm, bad)
     return row
 
-  warm = cfg.algo in ("gail", "cgail", "airl") and imitation_recipe(cfg).init_from_bc
-  if resume is None and warm:
+  if resume is None and s.adversarial and s.imitation.init_from_bc:
     warm_start_record(run_dir, *scored(state, START_KEY)[1:3], labels, cfg.eval_episodes)
   # Stopped early after a chunk --eval-points leaves out, a run is evaluated after the loop,
   # which then keeps that evaluation's time free (timed now, if nothing has timed one).
@@ -327,10 +290,11 @@ def _train(cfg: RunConfig, spec: envs.TaskSpec, run_dir: rundir.RunDir | None, m
   if not hasattr(evaluate, "last"):
     evaluate(state, done, always=True)
   returns, norm, bad = evaluate.last
-  results = [{"k": k, **({"alpha": a} if with_alpha else {}), "seed": s,
+  with_alpha = s.generator_control
+  results = [{"k": k, **({"alpha": a} if with_alpha else {}), "seed": seed,
               "return_mean": float(r.mean()), "return_std": float(r.std()),
               "normalized_score": float(n), "nonfinite_episodes": int(b)}
-             for (k, a, s), r, n, b in zip(pairs, returns, norm, bad)]
+             for (k, a, seed), r, n, b in zip(pairs, returns, norm, bad)]
   history = rundir.read_metrics(run_dir.path)
   run_dir.write_json("eval.json", {
       "task": cfg.env, "algo": cfg.algo, "chunks_done": done, "chunks": cfg.chunks,

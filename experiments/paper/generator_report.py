@@ -29,6 +29,7 @@ import numpy as np
 from cgail_jax import checkpoint, envs
 from cgail_jax.host import cli, runner
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import run_label
 from paper.report import last_part, oscillation  # the measure Table 1's report uses
 _RUN = RunConfig()
 
@@ -78,7 +79,7 @@ def per_run(run_dir: Path, run_eval: dict, with_alpha: bool) -> list[dict]:
   rows = []
   for r in run_eval["runs"]:
     alpha = r.get("alpha", 0.0)
-    label = runner.run_label(r["k"], alpha, r["seed"], with_alpha)
+    label = run_label(r["k"], alpha, r["seed"], with_alpha)
     curve = np.asarray([float(row[f"eval/normalized_score[{label}]"]) for row in table])
     rows.append({"k": r["k"], "alpha": alpha, "seed": r["seed"],
                  "final": r["normalized_score"], "return": r["return_mean"],

@@ -17,8 +17,9 @@ import numpy as np
 
 from cgail_jax import checkpoint
 from cgail_jax.data import demos, scores
-from cgail_jax.host import build, cli, rundir
+from cgail_jax.host import cli, records, rundir
 from cgail_jax.host.config import RunConfig
+from cgail_jax.host.settings import resolve
 from paper import results_tree, task_data
 from paper.programs import Args, Method, Program, as_command, runs_dir
 
@@ -62,11 +63,9 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
       raise FileNotFoundError(f"{path}: not found; --collect needs the {p.name} program's run "
                               f"(run it first, or drop {drop} from --methods)")
   run = rundir.RunDir(out)
-  ran = run.config.get("args", {})
-  # records from before --recipe or init_from_bc: as build.from_record and ADDED_SETTINGS read them
-  seen = {**ran, "recipe": build.from_record(ran).recipe,
-          "init_from_bc": ran.get("init_from_bc") or 0}
-  want = build.config_record(p.config)
+  recorded = records.migrate(run.config)  # written by older code, read in today's terms
+  seen = recorded["args"]
+  want = records.args_record(resolve(p.config))
   wrong = [f"{k} {seen.get(k)!r}, not {want[k]!r}" for k in COLLECT_KEYS
            if seen.get(k) != want[k]]
   if wrong:
@@ -91,7 +90,7 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
     raise ValueError(f"{out}: eval.json is of chunk {done}, past the last checkpoint (chunk "
                      f"{chunk}): not this run's evaluation")
   wall = rundir.cumulative_wall(rundir.read_metrics(out).get("time/wall_s", []))
-  return build.from_record(ran), evaluated, (wall[-1] if wall else 0.0)
+  return records.flags_from(recorded), evaluated, (wall[-1] if wall else 0.0)
 
 
 def _label(k: float, seed: int) -> str:
@@ -202,6 +201,7 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
   for p in done:  # every training scalar, per run where the runner keeps it so
     shutil.copyfile(p.config.out / "metrics.csv", staging / metrics_name(p.name))
   sessions = {}  # the run's first session (config.json) and last (eval.json)
+  settings = {p.name: resolve(used[p.name]) for p in done}
   for p in done:
     first, last = firsts[p.name], run_evals[p.name]
     sessions[p.name] = {
@@ -224,9 +224,9 @@ def write_tree(args: Args, ref: dict, done: list[Program], run_evals: dict, timi
       "wall_s": device_s if args.collect else round(time.time() - started, 1),
       "device_s": device_s, "device_s_note": COLLECTED_NOTE if args.collect else DEVICE_S_NOTE,
       "programs": {p.name: {
-          "methods": [m.name for m in p.methods], "config": build.config_record(used[p.name]),
-          "fixed_horizon": used[p.name].train_fixed_horizon(),
-          "normalize_reward": used[p.name].train_normalize_reward(),
+          "methods": [m.name for m in p.methods], "config": records.args_record(settings[p.name]),
+          "fixed_horizon": settings[p.name].fixed_horizon,
+          "normalize_reward": settings[p.name].normalize_reward,
           "run_dir": str(p.config.out), "run_wall_s": round(timing[p.name], 1),
           "train_wall_s": train_wall[p.name],
           "steps_per_run": run_evals[p.name]["steps_per_run"], **sessions[p.name]}
