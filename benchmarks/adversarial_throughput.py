@@ -54,7 +54,8 @@ def measure(args: Args, name: str) -> dict:
   from cgail_jax.data import demos
   from cgail_jax.host.config import RunConfig
   from cgail_jax.host.settings import resolve
-  from cgail_jax.ppo import PPO, scan_steps
+  from cgail_jax.ppo import PPO
+  from cgail_jax.step import scan_steps
 
   raw_env = envs.make(args.task)
   num_envs = args.sweep_envs if name == "sweep" else args.num_envs

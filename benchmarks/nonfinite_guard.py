@@ -27,9 +27,10 @@ import common
 from cgail_jax import envs
 from cgail_jax.data import demos
 from cgail_jax.envs import nonfinite
-from cgail_jax.host import build, cli, loop, runner
+from cgail_jax.host import build, cli, runner
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import Settings, resolve
+from cgail_jax.step import iterations_per_chunk
 
 CHUNKS = 20  # the runner's default: a chunk is 1/20 of the recipe's budget
 
@@ -55,7 +56,7 @@ def program(args: Args, s: Settings, guard: bool, expert):
   guard."""
   _, train_env = envs.make_eval_and_train(s.flags.env, s.fixed_horizon, guard)
   alg = build.build(s, train_env, expert)
-  iterations = args.iterations or loop.iterations_per_chunk(
+  iterations = args.iterations or iterations_per_chunk(
       s.imitation.total_steps, alg.steps_per_step, CHUNKS)
   pairs = s.runs
   sweep = runner.place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],

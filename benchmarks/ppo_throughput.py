@@ -27,8 +27,8 @@ import common
 
 from cgail_jax import envs, evaluation
 from cgail_jax import recipes
-from cgail_jax.host import loop
-from cgail_jax.ppo import PPO, PPOConfig, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig
+from cgail_jax.step import iterations_per_chunk, scan_steps
 
 
 @dataclasses.dataclass
@@ -110,7 +110,7 @@ def ours(args: Args, variant: str) -> dict:
   raw_env = envs.make(args.task)
   ppo = PPO.create(config, envs.wrap_for_training(raw_env), raw_env.action_size)
   hp = recipe.hparams.as_arrays()
-  iters = loop.iterations_per_chunk(args.total_steps, config.steps_per_iteration, args.chunks)
+  iters = iterations_per_chunk(args.total_steps, config.steps_per_iteration, args.chunks)
   chunk = jax.jit(scan_steps(ppo.train_step, iters))
   eval_fn = jax.jit(lambda s, k: evaluation.evaluate(
       raw_env, evaluation.gaussian_policy_fn(ppo.actor_critic, s.params["policy"],

@@ -32,9 +32,10 @@ import tyro
 import common
 from cgail_jax import envs, recipes
 from cgail_jax.data import demos, scores
-from cgail_jax.host import build, cli, loop, records, runner
+from cgail_jax.host import build, cli, records, runner
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import imitation_recipe, resolve
+from cgail_jax.step import iterations_per_chunk
 
 PPO_STATIC = {f.name for f in dataclasses.fields(recipes.PPOConfig)}
 ADV_STATIC = {f.name for f in dataclasses.fields(recipes.AdversarialConfig)} - {
@@ -173,7 +174,7 @@ def main(args: Args) -> Path:
                for _ in range(args.seeds)]
     seeds = [s for _ in configs for s in range(args.first_seed, args.first_seed + args.seeds)]
     sweep = runner.place_sweep(alg, hparams, seeds, expert_data, 1)
-    iters = loop.iterations_per_chunk(args.total_steps, alg.steps_per_step, args.chunks)
+    iters = iterations_per_chunk(args.total_steps, alg.steps_per_step, args.chunks)
     chunk = runner.chunk_program(alg, iters, sweep)
     eval_all = runner.eval_program(alg, raw_env, args.eval_episodes)
     state, keys = sweep.state, sweep.keys

@@ -140,7 +140,7 @@ def measure(args: Args, num_devices: int) -> dict:
   from cgail_jax.host import build, runner, sharding
   from cgail_jax.host.settings import resolve
   from cgail_jax.data import demos
-  from cgail_jax.ppo import scan_steps
+  from cgail_jax.step import scan_steps
 
   settings = resolve(sweep_config(args))
   raw_env = envs.make(args.task)

@@ -11,7 +11,8 @@ from cgail_jax.data import demos
 from cgail_jax.host import loop, rundir
 from cgail_jax.adversarial import Adversarial, AdversarialConfig, AdversarialHParams
 from cgail_jax.envs.probe import PointMass
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams
+from cgail_jax.step import make_chunk
 
 EPISODE = 50
 PPO_CONFIG = PPOConfig(num_envs=64, unroll_length=10, num_unrolls=2, num_minibatches=4,
@@ -37,9 +38,7 @@ def setup():
   ppo = PPO.create(PPO_CONFIG, envs.wrap_for_training(raw, EPISODE), raw.action_size)
   adv = Adversarial.create(ppo, AdversarialConfig("gail", (64, 64), 4, 128), expert)
   init = jax.jit(jax.vmap(lambda k: adv.init(k, 2, 2)))
-  chunk = jax.jit(jax.vmap(
-      lambda h, s, k, e: scan_steps(lambda h_, s_, k_: adv.train_step(h_, s_, k_, e), 10)(h, s, k),
-      in_axes=(0, 0, 0, None)))
+  chunk = make_chunk(adv.train_step, 10)
 
   @jax.jit
   def returns(state, key):

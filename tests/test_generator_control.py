@@ -20,7 +20,8 @@ from cgail_jax.adversarial import Adversarial, AdversarialConfig, AdversarialHPa
 from cgail_jax.baselines import BC, BCConfig, BCHParams
 from cgail_jax.host.config import RunConfig
 from cgail_jax.envs.probe import PointMass
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, ppo_loss, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, ppo_loss
+from cgail_jax.step import make_chunk
 
 EPISODE = 50
 
@@ -199,10 +200,7 @@ def learners():
 
   def programs(adv):
     init = jax.jit(jax.vmap(lambda k: adv.init(k, 2, 2)))
-    chunk = jax.jit(jax.vmap(lambda h, s, k, e: scan_steps(
-        lambda h_, s_, k_: adv.train_step(h_, s_, k_, e), 5)(h, s, k),
-        in_axes=(0, 0, 0, None)))
-    return init, chunk
+    return init, make_chunk(adv.train_step, 5)
 
   return expert, programs(off), programs(u2)
 

@@ -18,7 +18,8 @@ from cgail_jax.data import demos
 from cgail_jax.discriminator import Batch, Discriminator, gradient_penalty
 from cgail_jax.envs.probe import PointMass
 from cgail_jax.normalization import RunningStats
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, Transition, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, Transition
+from cgail_jax.step import scan_steps
 from cgail_jax.replay import Replay
 
 EPISODE = 50

@@ -53,3 +53,10 @@ def test_no_module_is_longer_than_350_lines():
   long = {str(p.relative_to(ROOT)): n for p in files
           if (n := len(p.read_text().splitlines())) > MAX_LINES}
   assert not long, f"modules past {MAX_LINES} lines, asking to be split: {long}"
+
+
+def test_the_training_program_is_built_without_the_host_loop():
+  # build.py makes the algorithm the chunk compiles (step.make_chunk); the host loop only
+  # runs compiled chunks, so building one must not reach it
+  assert "cgail_jax.host.loop" not in imported_modules(ROOT / "cgail_jax" / "host" / "build.py")
+  assert "cgail_jax.host.loop" not in imported_modules(ROOT / "cgail_jax" / "step.py")

@@ -9,7 +9,8 @@ import pytest
 
 from cgail_jax import envs, evaluation
 from cgail_jax.envs.probe import PointMass
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams
+from cgail_jax.step import scan_steps
 
 EPISODE = 50
 CONFIG = PPOConfig(num_envs=64, unroll_length=10, num_unrolls=2, num_minibatches=4,

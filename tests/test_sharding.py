@@ -33,7 +33,8 @@ from cgail_jax import envs
 from cgail_jax.host import runner, sharding
 from cgail_jax.host.config import RunConfig
 from cgail_jax.envs.probe import PointMass
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams
+from cgail_jax.step import scan_steps
 
 out = Path(sys.argv[1])
 result = {}

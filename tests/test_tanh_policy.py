@@ -21,7 +21,8 @@ from cgail_jax import generator_control as gc
 from cgail_jax.baselines import BC, BCConfig, BCHParams
 from cgail_jax.envs.probe import PointMass
 from cgail_jax.normalization import RunningStats
-from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, losses, ppo_loss, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig, PPOHParams, losses, ppo_loss
+from cgail_jax.step import scan_steps
 
 from conftest import linear_bc_coefficients
 

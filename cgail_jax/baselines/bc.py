@@ -33,7 +33,8 @@ from flax import struct
 from cgail_jax import evaluation, networks
 from cgail_jax.data import demos
 from cgail_jax.normalization import RunningStats
-from cgail_jax.ppo import PPOConfig, scan_steps
+from cgail_jax.ppo import PPOConfig
+from cgail_jax.step import scan_steps
 
 
 @dataclasses.dataclass(frozen=True)

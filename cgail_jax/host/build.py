@@ -15,15 +15,15 @@ from cgail_jax.adversarial import Adversarial
 from cgail_jax.baselines import (BC, BCConfig, BCHParams, DAgger, DAggerConfig,
                                  DAggerHParams, warm_start)
 from cgail_jax.data import demos, experts
-from cgail_jax.host import loop
 from cgail_jax.host.settings import Settings
 from cgail_jax.ppo import PPO
+from cgail_jax.step import TrainStep, iterations_per_chunk
 
 
 @dataclasses.dataclass(frozen=True)
 class Algorithm:
   init: Callable[[Any, demos.ExpertData], Any]
-  step: Callable[[Any, Any, Any, demos.ExpertData], tuple[Any, dict]]
+  step: TrainStep          # (hparams, state, key, expert) -> (state, metrics)
   policy_fn: Callable[[Any], evaluation.PolicyFn]
   hparams: Callable[..., Any]  # (k, alpha=0.0) -> traced hyper-parameters
   steps_per_step: int      # env steps (bc: gradient steps) one step takes
@@ -87,7 +87,7 @@ def build(s: Settings, raw_env, expert_data: demos.ExpertData) -> Algorithm:
   # every round the run will take (the runner's count: whole rounds in each chunk), so the
   # ring buffer never overwrites the demonstrations
   total = flags.total_steps or dr.rounds * rows
-  rounds = flags.chunks * loop.iterations_per_chunk(total, rows, flags.chunks)
+  rounds = flags.chunks * iterations_per_chunk(total, rows, flags.chunks)
   dagger_cfg = DAggerConfig(
       num_envs=num_envs, rollout_length=dr.rollout_length,
       bc_steps_per_round=dr.bc_steps_per_round,

@@ -23,7 +23,8 @@ from cgail_jax.data import experts
 from cgail_jax.host import cli, interrupts, loop, records, rundir, runner
 from cgail_jax.host.config import DEFAULT_IN_DOC
 from cgail_jax.host.settings import announce_recipe_from, check_num_envs
-from cgail_jax.ppo import PPO, PPOConfig, scan_steps
+from cgail_jax.ppo import PPO, PPOConfig
+from cgail_jax.step import iterations_per_chunk, make_chunk
 
 SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "train_expert.py"
 
@@ -116,7 +117,7 @@ def build(args: Args):
                if getattr(args, k) is not None}
   hparams = dataclasses.replace(recipe.hparams, **overrides)
   total = args.total_steps or recipe.total_steps
-  iters = loop.iterations_per_chunk(total, config.steps_per_iteration, args.chunks)
+  iters = iterations_per_chunk(total, config.steps_per_iteration, args.chunks)
   return config, hparams, iters
 
 
@@ -174,13 +175,12 @@ def main(args: Args) -> None:
   ppo = PPO.create(config, envs.wrap_for_training(raw_env, spec.episode_length),
                    raw_env.action_size)
   hp = hparams.as_arrays()
-  step = lambda h, s, k: ppo.train_step(h, s, k)
-  chunk = jax.jit(scan_steps(step, iters))
+  chunk = make_chunk(lambda h, s, k, _: ppo.train_step(h, s, k), iters, over_runs=False)
 
   @jax.jit
   def chunk_fn(state, key):
     key, k = jax.random.split(key)
-    state, metrics = chunk(hp, state, k)
+    state, metrics = chunk(hp, state, k, None)
     return state, key, metrics
 
   @jax.jit

@@ -19,12 +19,6 @@ from cgail_jax.host import curves, interrupts, rundir, sharding
 ChunkFn = Callable[[Any, Any], tuple[Any, Any, dict]]
 
 
-def iterations_per_chunk(total_steps: int, steps_per_iteration: int, chunks: int) -> int:
-  """Training iterations in each of ``chunks`` chunks: ``total_steps`` rounded up to whole
-  iterations in every chunk, at least one."""
-  return max(1, math.ceil(total_steps / steps_per_iteration / chunks))
-
-
 def evaluation_chunks(num_chunks: int, points: int | None) -> frozenset[int]:
   """The chunk indices ``points`` evaluations fall after, spread evenly, the last always
   among them: 10 chunks, 3 points -> {3, 6, 9}; None (or points >= chunks): every chunk."""

@@ -30,7 +30,7 @@ from cgail_jax.host.build import Algorithm, build, check_demos
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import Settings, announce_recipe_from, check_num_envs, resolve
-from cgail_jax.ppo import scan_steps
+from cgail_jax.step import iterations_per_chunk, make_chunk
 
 RUN_SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "run.py"
 # Training scalars metrics.csv (and TensorBoard) also keep per run, "name[k=..,seed=..]": one
@@ -93,12 +93,9 @@ def chunk_program(alg: Algorithm, iterations: int, placed: "Sweep | None" = None
   (hparams, state, keys [runs], expert) -> (state, metrics [runs, iterations]); the state
   comes back laid out as ``placed`` laid it (else XLA may choose another, and the next chunk
   compile again)."""
-  layout = {} if placed is None else {"out_shardings": (
-      jax.tree.map(lambda x: x.sharding, placed.state), placed.per_run)}
-  return jax.jit(jax.vmap(
-      lambda h, s, k, e: scan_steps(lambda h_, s_, k_: alg.step(h_, s_, k_, e),
-                                    iterations)(h, s, k),
-      in_axes=(0, 0, 0, None)), **layout)
+  layout = None if placed is None else (
+      jax.tree.map(lambda x: x.sharding, placed.state), placed.per_run)
+  return make_chunk(alg.step, iterations, out_shardings=layout)
 
 
 def eval_program(alg: Algorithm, env, episodes: int,
@@ -213,7 +210,7 @@ def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: flo
   alg = build(s, train_env, expert_data)
   pairs, labels = s.runs, s.labels
   total = cfg.total_steps or alg.default_total
-  iters = loop.iterations_per_chunk(total, alg.steps_per_step, cfg.chunks)
+  iters = iterations_per_chunk(total, alg.steps_per_step, cfg.chunks)
   steps_per_chunk = iters * alg.steps_per_step
   num_devices = sharding.device_count(cfg.devices)
   sharding.check_env_split(len(pairs), alg.num_envs, num_devices)

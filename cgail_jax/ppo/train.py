@@ -249,18 +249,3 @@ def episode_metrics(stats: acting.EpisodeStats, traj: Transition) -> dict:
       "env/reward_per_step": masked_mean(traj.reward, finite),
       "env/unhealthy_fraction": stats.unhealthy / traj.reward.size,
   }
-
-
-def scan_steps(step_fn, num_steps: int):
-  """``chunk(hparams, state, key) -> (state, metrics [num_steps])`` as one ``lax.scan``.
-
-  ``step_fn(hparams, state, key) -> (state, metrics)``; the host loop jits the chunk
-  (optionally under ``jax.vmap``) and logs between chunks.
-  """
-
-  def chunk(hparams, state, key):
-    def body(carry, step_key):
-      return step_fn(hparams, carry, step_key)
-    return jax.lax.scan(body, state, jax.random.split(key, num_steps))
-
-  return chunk
