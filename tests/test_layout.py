@@ -60,3 +60,23 @@ def test_the_training_program_is_built_without_the_host_loop():
   # runs compiled chunks, so building one must not reach it
   assert "cgail_jax.host.loop" not in imported_modules(ROOT / "cgail_jax" / "host" / "build.py")
   assert "cgail_jax.host.loop" not in imported_modules(ROOT / "cgail_jax" / "step.py")
+
+
+def test_no_host_function_keeps_state_in_its_attributes():
+  # state lives in named objects (runner.Evaluations, expert_run.Kept), where a reader finds
+  # it, not in attributes set on a function (evaluate.seen) and probed with hasattr
+  found = []
+  for path in (ROOT / "cgail_jax" / "host").glob("*.py"):
+    tree = ast.parse(path.read_text())
+    functions = {n.name for n in ast.walk(tree)
+                 if isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef))}
+    for node in ast.walk(tree):
+      targets = node.targets if isinstance(node, ast.Assign) else (
+          [node.target] if isinstance(node, (ast.AugAssign, ast.AnnAssign)) else [])
+      probed = [node.args[0]] if (isinstance(node, ast.Call) and getattr(
+          node.func, "id", None) in ("getattr", "hasattr", "setattr") and node.args) else []
+      for t in [*targets, *probed]:
+        owner = t.value if isinstance(t, ast.Attribute) else t
+        if isinstance(owner, ast.Name) and owner.id in functions and (probed or t is not owner):
+          found.append(f"{path.name}:{node.lineno}")
+  assert not found, f"function attributes keeping state: {found}"

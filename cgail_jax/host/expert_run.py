@@ -12,7 +12,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Callable
 
 import jax
 import numpy as np
@@ -199,15 +199,7 @@ def main(args: Args) -> None:
     return np.asarray(returns), int(bad)
 
   chunk_steps = iters * config.steps_per_iteration
-  kept = {}  # "last" and "best": host copies of a chunk's policy, as dicts (see _candidate)
-
-  def evaluate(state, chunk_index):
-    returns, _ = eval_returns(state.params["policy"], state.obs_stats,
-                              jax.random.PRNGKey(10_000 + chunk_index))
-    row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
-    kept["last"] = _candidate(state, chunk_index + 1, chunk_steps, row)
-    kept["best"] = better(kept.get("best"), kept["last"])
-    return row
+  evaluate = Kept(eval_returns, chunk_steps)
 
   key = jax.random.PRNGKey(args.seed)
   key, k_init = jax.random.split(key)
@@ -220,17 +212,16 @@ def main(args: Args) -> None:
         max_seconds=args.max_seconds, started=began, desc=f"expert {args.env}",
         postfix_key="eval/return_mean", task=args.env, reserve=lambda: eval_time.seconds)
   except rundir.TrainingDiverged as e:
-    if not kept:
+    if evaluate.last is None:
       raise
     diverged = e
-    done = kept["last"]["chunk"]
+    done = evaluate.last["chunk"]
 
-  if not kept:  # nothing ran (a resume of a finished run): the restored state
-    kept[args.keep] = _candidate(state, done, chunk_steps, {"eval/return_mean": None})
-  if kept.get(args.keep) is None:  # every chunk's evaluation was NaN or inf
+  chosen = (getattr(evaluate, args.keep) if evaluate.last is not None
+            else _candidate(state, done, chunk_steps, {"eval/return_mean": None}))
+  if chosen is None:  # every chunk's evaluation was NaN or inf
     raise rundir.RunError(f"{run.path}: no chunk's evaluation was finite, so --keep best "
                           "has none to keep; no expert written (try --keep last)")
-  chosen = kept[args.keep]
   returns, bad = eval_returns(chosen["policy"], chosen["obs_stats"],
                               jax.random.PRNGKey(20_000))  # fresh episodes
   history = rundir.read_metrics(run.path)
@@ -262,6 +253,26 @@ def main(args: Args) -> None:
 
 KEEP = ("best", "last")
 ADVANTAGES = ("iteration", "epoch", "minibatch")
+
+
+@dataclasses.dataclass
+class Kept:
+  """The host loop's ``evaluate`` of an expert run, and the policies ``--keep`` chooses
+  from: the last chunk's and the best-scored one's (``_candidate``'s host copies; ``best``
+  None while no chunk has scored a finite return, both None before any chunk ran)."""
+
+  returns: Callable  # (policy params, obs stats, key) -> (returns [episodes], non-finite)
+  chunk_steps: int
+  last: dict | None = None
+  best: dict | None = None
+
+  def __call__(self, state, chunk_index: int) -> dict:
+    returns, _ = self.returns(state.params["policy"], state.obs_stats,
+                              jax.random.PRNGKey(10_000 + chunk_index))
+    row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
+    self.last = _candidate(state, chunk_index + 1, self.chunk_steps, row)
+    self.best = better(self.best, self.last)
+    return row
 
 
 def _candidate(state, chunk: int, chunk_steps: int, row: dict) -> dict:

@@ -189,6 +189,51 @@ def run(cfg: RunConfig) -> Path:
     return _train(s, run_dir if resume is not None else None, made_by, began)
 
 
+@dataclasses.dataclass
+class Evaluations:
+  """A sweep's evaluations in one session, the host loop's ``evaluate``: after the chunks
+  ``at`` (--eval-points'), blank cells after the others. ``clock``: the longest evaluation,
+  compilation left out (what one after the loop will take); ``seen``: the last chunk the
+  loop ran; ``last``: the latest evaluation, (returns float [runs, episodes], normalised
+  scores [runs], episodes that met a non-finite step [runs]), the padding runs dropped."""
+
+  program: Callable[[Any, Any], evaluation.Episodes]  # ``eval_program``'s
+  meta: dict  # the demos' sidecar: the normalised score's references
+  labels: list[str]
+  at: frozenset[int]
+  clock: loop.Longest = dataclasses.field(default_factory=loop.Longest)
+  seen: int | None = None
+  last: tuple | None = None
+
+  @property
+  def names(self) -> list[str]:
+    return ["eval/return", "eval/normalized_score",
+            *(f"eval/{n}[{label}]" for label in self.labels
+              for n in ("return", "normalized_score"))]
+
+  def score(self, state, key: int):
+    """Every run's episode returns, their means and normalised scores, and how many of its
+    episodes met a non-finite step, the padding dropped."""
+    n = len(self.labels)
+    out = self.clock(lambda: sharding.to_host(self.program(state, jax.random.PRNGKey(key))))
+    returns, bad = out.returns[:n], out.nonfinite[:n].sum(axis=1)
+    means = returns.mean(axis=1)
+    return returns, means, np.asarray(scores.normalized_score(means, self.meta)), bad
+
+  def __call__(self, state, chunk_index: int, always: bool = False) -> dict:
+    """The chunk's eval/ scalars; blank after a chunk --eval-points leaves out."""
+    self.seen = chunk_index
+    if not (always or chunk_index in self.at):
+      return dict.fromkeys(self.names, "")
+    returns, means, norm, bad = self.score(state, 10_000 + chunk_index)
+    row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}
+    for label, m, n in zip(self.labels, means, norm):
+      row[f"eval/return[{label}]"] = float(m)
+      row[f"eval/normalized_score[{label}]"] = float(n)
+    self.last = (returns, norm, bad)
+    return row
+
+
 def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: float) -> Path:
   """``run``'s training of the resolved ``s``: into ``run_dir`` when resuming, else into a
   new one; ``made_by``: the session's commit and ``run_hashes``, which config.json (the
@@ -235,41 +280,16 @@ def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: flo
     state, metrics = chunk(hparams, state, split[:, 1], expert_data)
     return state, split[:, 0], jax.tree.map(lambda x: x[:len(pairs)], metrics)
 
-  eval_all = eval_program(alg, raw_env, cfg.eval_episodes, spec.episode_length)
-  eval_time = loop.Longest()  # an evaluation after the loop may take as long
-
-  def scored(state, key):
-    """Every run's episode returns, their means and normalised scores, and how many of its
-    episodes met a non-finite step, padding dropped."""
-    out = eval_time(lambda: sharding.to_host(eval_all(state, jax.random.PRNGKey(key))))
-    returns, bad = out.returns[:len(pairs)], out.nonfinite[:len(pairs)].sum(axis=1)
-    means = returns.mean(axis=1)
-    return returns, means, np.asarray(scores.normalized_score(means, meta)), bad
-
-  at = loop.evaluation_chunks(cfg.chunks, cfg.eval_points)
-  names = ["eval/return", "eval/normalized_score",
-           *(f"eval/{n}[{label}]" for label in labels for n in ("return", "normalized_score"))]
-
-  def evaluate(state, chunk_index, always=False):
-    """The chunk's eval/ scalars; blank after a chunk --eval-points leaves out."""
-    evaluate.seen = chunk_index
-    if not (always or chunk_index in at):
-      return dict.fromkeys(names, "")
-    returns, means, norm, bad = scored(state, 10_000 + chunk_index)
-    row = {"eval/return": float(means.mean()), "eval/normalized_score": float(norm.mean())}
-    for label, m, n in zip(labels, means, norm):
-      row[f"eval/return[{label}]"] = float(m)
-      row[f"eval/normalized_score[{label}]"] = float(n)
-    evaluate.last = (returns, norm, bad)
-    return row
-
+  evaluate = Evaluations(eval_program(alg, raw_env, cfg.eval_episodes, spec.episode_length),
+                         meta, labels, loop.evaluation_chunks(cfg.chunks, cfg.eval_points))
   if resume is None and s.adversarial and s.imitation.init_from_bc:
-    warm_start_record(run_dir, *scored(state, START_KEY)[1:3], labels, cfg.eval_episodes)
+    warm_start_record(run_dir, *evaluate.score(state, START_KEY)[1:3], labels,
+                      cfg.eval_episodes)
   # Stopped early after a chunk --eval-points leaves out, a run is evaluated after the loop,
   # which then keeps that evaluation's time free (timed now, if nothing has timed one).
-  after_loop = len(at) < cfg.chunks
-  if cfg.max_seconds is not None and after_loop and not eval_time.seconds:
-    scored(state, START_KEY)
+  after_loop = len(evaluate.at) < cfg.chunks
+  if cfg.max_seconds is not None and after_loop and not evaluate.clock.seconds:
+    evaluate.score(state, START_KEY)
 
   started = time.time()
   state, keys, done = train_chunks(
@@ -279,12 +299,11 @@ def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: flo
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
       started=began, desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
       summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS),
-      task=cfg.env, reserve=lambda: eval_time.seconds if after_loop else 0.0)
-  seen = getattr(evaluate, "seen", None)  # the last chunk this session ran
-  if seen is not None and seen not in at:
+      task=cfg.env, reserve=lambda: evaluate.clock.seconds if after_loop else 0.0)
+  if evaluate.seen is not None and evaluate.seen not in evaluate.at:
     # stopped early after a chunk --eval-points left out: evaluate it, fill its row
-    rundir.fill_last_row(run_dir.path, evaluate(state, seen, always=True))
-  if not hasattr(evaluate, "last"):
+    rundir.fill_last_row(run_dir.path, evaluate(state, evaluate.seen, always=True))
+  if evaluate.last is None:  # no chunk ran this session (a finished run resumed)
     evaluate(state, done, always=True)
   returns, norm, bad = evaluate.last
   with_alpha = s.generator_control
