@@ -73,22 +73,27 @@ PINNED = {
     'ant/bc/scratch/smoke': ('7e0c6e80123c1fc2', 'e5415d29fe5e6838', 'c0039b068eecaa77'),
     'ant/dagger/scratch/default': ('306f852ecbbfe887', 'fe70062ba097b5f1', '4b903b78c44297d9'),
     'ant/dagger/scratch/smoke': ('7e0c6e80123c1fc2', '37624b28d5fc85fe', 'c0039b068eecaa77'),
-    'halfcheetah/gail/scratch/default': ('c4503ca09adbeb60', '156ef63f6d73ea7c', 'dc792ea4328c6e30'),
+    'halfcheetah/gail/scratch/default':
+        ('c4503ca09adbeb60', '156ef63f6d73ea7c', 'dc792ea4328c6e30'),
     'halfcheetah/gail/warm/default': ('f457d762eeea0fd0', '196043bed41b5589', 'b244702127f89349'),
     'halfcheetah/gail/scratch/smoke': ('60461f51c2721ceb', '3e729a19aa06536e', 'dd658b1bc15f4612'),
     'halfcheetah/gail/warm/smoke': ('f9b67aebdeb04ce6', 'ca7b8414d338bdb2', '2581a2edd61beb0b'),
-    'halfcheetah/cgail/scratch/default': ('c4503ca09adbeb60', 'ce6a6dacff1253a2', 'dc792ea4328c6e30'),
+    'halfcheetah/cgail/scratch/default':
+        ('c4503ca09adbeb60', 'ce6a6dacff1253a2', 'dc792ea4328c6e30'),
     'halfcheetah/cgail/warm/default': ('f457d762eeea0fd0', '89641998e785ed09', 'b244702127f89349'),
     'halfcheetah/cgail/scratch/smoke': ('60461f51c2721ceb', '3bcd9d7e023bd56e', 'dd658b1bc15f4612'),
     'halfcheetah/cgail/warm/smoke': ('f9b67aebdeb04ce6', '4a1214a8560673c1', '2581a2edd61beb0b'),
-    'halfcheetah/airl/scratch/default': ('c4503ca09adbeb60', 'c4e6a7b2b377a384', '8bbbda8a74e877f2'),
+    'halfcheetah/airl/scratch/default':
+        ('c4503ca09adbeb60', 'c4e6a7b2b377a384', '8bbbda8a74e877f2'),
     'halfcheetah/airl/warm/default': ('f457d762eeea0fd0', '053c2086f4b923a9', '5235a9b579c1fae1'),
     'halfcheetah/airl/scratch/smoke': ('60461f51c2721ceb', 'a34f69821e2a8288', '1b63dc56f439fa9a'),
     'halfcheetah/airl/warm/smoke': ('f9b67aebdeb04ce6', '2182c7bd125add72', '045ee0a1d5a7453d'),
     'halfcheetah/bc/scratch/default': ('c4503ca09adbeb60', '7221e8b3039cf5e4', 'dc792ea4328c6e30'),
     'halfcheetah/bc/scratch/smoke': ('60461f51c2721ceb', '98f034892a2a9de8', 'dd658b1bc15f4612'),
-    'halfcheetah/dagger/scratch/default': ('c4503ca09adbeb60', 'c3df431ebcc8ece0', 'dc792ea4328c6e30'),
-    'halfcheetah/dagger/scratch/smoke': ('60461f51c2721ceb', 'aacb81b00d85e1a0', 'dd658b1bc15f4612'),
+    'halfcheetah/dagger/scratch/default':
+        ('c4503ca09adbeb60', 'c3df431ebcc8ece0', 'dc792ea4328c6e30'),
+    'halfcheetah/dagger/scratch/smoke':
+        ('60461f51c2721ceb', 'aacb81b00d85e1a0', 'dd658b1bc15f4612'),
     'hopper/gail/scratch/default': ('692c0144c8984295', '0d9f6a56b1820594', '307dd16e58e065d3'),
     'hopper/gail/scratch/smoke': ('44a053b6b03056fd', '9db6f677a244bbba', '2c6adb4d1ad8c48f'),
     'hopper/cgail/scratch/default': ('692c0144c8984295', '3ac14fb3edafaca8', '307dd16e58e065d3'),
@@ -133,7 +138,8 @@ PINNED = {
     'pointmass/airl/scratch/smoke': ('012d596ae51f88e2', '8aeb99c2c60d5419', '5404f335d4b8cff2'),
     'pointmass/bc/scratch/default': ('cb5eece9ebbd0f15', 'c78dc1df069176d0', 'b0a137eca5a75e4a'),
     'pointmass/bc/scratch/smoke': ('012d596ae51f88e2', 'b388d9e27c6d909e', 'c2f7c890db7eb281'),
-    'pointmass/dagger/scratch/default': ('cb5eece9ebbd0f15', '5ddfde105edc392e', 'b0a137eca5a75e4a'),
+    'pointmass/dagger/scratch/default':
+        ('cb5eece9ebbd0f15', '5ddfde105edc392e', 'b0a137eca5a75e4a'),
     'pointmass/dagger/scratch/smoke': ('012d596ae51f88e2', '3d55e71534b673f4', 'c2f7c890db7eb281'),
     'hopper/cgail/overrides': ('98712832e7338dbf', '017abe8c2f22f0eb', 'd57d0b8bc4442eac'),
     'hopper/bc/overrides': ('98712832e7338dbf', 'a37bea8fdfe69dc4', 'd57d0b8bc4442eac'),

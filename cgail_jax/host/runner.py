@@ -1,13 +1,16 @@
 """What ``experiments/run.py`` runs: any algorithm, a vmapped grid of (k, alpha, seed)
 runs, through the shared host loop, run directory, evaluation and checkpoints.
 
-Each algorithm is reduced to an ``Algorithm``: ``init(key, expert)``, a pure
-``step(hparams, state, key, expert)``, the policy it evaluates, and its traced
-hyper-parameters for a given k and alpha. The runner stacks one hyper-parameter set and one
-key per run (k x alpha x seeds) and ``jax.vmap``s init, the chunk of steps and the
-evaluation over them, so the whole grid is one XLA program; run (k_i, seed_j) is the same
-computation as the solo run with that k and seed. alpha (the generator's controller,
-``generator_control``) joins the grid only when some value is not 0.
+The flags resolve once (``settings.resolve``: the run's ``Settings``, which config.json
+records, ``records``); ``build`` reduces the algorithm to an ``Algorithm``:
+``init(key, expert)``, a pure ``step(hparams, state, key, expert)``, the policy it
+evaluates, and its traced hyper-parameters for a given k and alpha. The runner stacks one
+hyper-parameter set and one key per run (k x alpha x seeds), lays them over the devices
+(``sharding``) and ``jax.vmap``s init, the chunk of steps (``step.make_chunk``) and the
+evaluation over them, so the whole grid is one XLA program, which ``loop.train_loop``
+calls chunk by chunk; run (k_i, seed_j) is the same computation as the solo run with that
+k and seed. alpha (the generator's controller, ``generator_control``) joins the grid only
+when some value is not 0.
 """
 
 from __future__ import annotations

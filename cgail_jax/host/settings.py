@@ -65,7 +65,7 @@ class Settings:
 
 def resolve(flags: RunConfig, imitation: recipes.ImitationRecipe | None = None) -> Settings:
   """``flags`` validated and resolved; ``imitation``: the adversarial recipe to train with
-  in place of ``imitation_recipe(flags)`` (a search's variant of it; what follows from the
+  in place of the task's under the flags (a search's variant of it; what follows from the
   recipe, such as the fixed horizon, follows from this one)."""
   flags.validate()
   task = envs.recipe_task(flags.env, flags.recipe_from)
