@@ -48,11 +48,24 @@ def _cases() -> dict[str, dict]:
 CASES = _cases()
 
 
+# The flags when the hashes were pinned: one added since (e.g. a machine setting) changes
+# no recorded value of these, and is tested where it is added.
+PINNED_FLAGS = """env algo k alpha density_steps seeds seed recipe_from recipe preset total_steps
+num_envs chunks eval_episodes eval_points learning_rate entropy_cost policy_min_std
+policy_init_std disc_learning_rate disc_updates disc_batch_size bc_batch_size
+bc_learning_rate bc_entropy_weight bc_l2_weight dagger_rounds_steps staggered_starts
+fixed_horizon normalize_reward init_from_bc policy_delay matmul_precision devices
+distributed coordinator_address num_processes process_id demos out resume max_seconds
+force""".split()
+
+
 def hashes_of(flags: dict) -> tuple[str, str, str]:
-  """(recipe_hash, the hash of config.json's ``args``, of its ``recipe``), 16 hex digits."""
+  """(recipe_hash, the hash of config.json's ``args`` (``PINNED_FLAGS``), of its
+  ``recipe``), 16 hex digits."""
   s = resolve(RunConfig(**flags))
+  args = records.args_record(s)
   return (provenance.json_hash(records.conditions_record(s))[:16],  # run_hashes' recipe_hash
-          provenance.json_hash(records.args_record(s))[:16],
+          provenance.json_hash({k: args[k] for k in PINNED_FLAGS})[:16],
           provenance.json_hash(records.recipe_record(s))[:16])
 
 

@@ -60,7 +60,9 @@ class Settings:
 
   def precision(self):
     """A context in which JAX traces at the run's matmul precision."""
-    return matmul_precision(self.matmul_precision)
+    if self.matmul_precision is None:
+      return contextlib.nullcontext()
+    return jax.default_matmul_precision(self.matmul_precision)
 
 
 def resolve(flags: RunConfig, imitation: recipes.ImitationRecipe | None = None) -> Settings:
@@ -138,12 +140,6 @@ def imitation_recipe(flags: RunConfig) -> recipes.ImitationRecipe:
 
 def run_label(k: float, alpha: float, seed: int, with_alpha: bool) -> str:
   return f"k={k:g},alpha={alpha:g},seed={seed}" if with_alpha else f"k={k:g},seed={seed}"
-
-
-def matmul_precision(precision: str | None):
-  """A context in which JAX traces with this matmul precision (None: JAX's own setting)."""
-  return contextlib.nullcontext() if precision is None else jax.default_matmul_precision(
-      precision)
 
 
 def check_num_envs(config: PPOConfig, from_flag: bool) -> None:
