@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime
 import json
 import platform
+import re
 import time
 from pathlib import Path
 
@@ -48,28 +49,33 @@ def markdown_table(headers: list[str], rows: list[list]) -> str:
   return "\n".join(lines)
 
 
-def _unused_stem(stem: str) -> str:
-  """``stem``, or ``stem-2``, ``stem-3``, ...: the first with neither .md nor .json in
-  RESULTS, so a second run on the same day and device keeps the first one's files."""
-  candidate, n = stem, 1
-  while (RESULTS / f"{candidate}.md").exists() or (RESULTS / f"{candidate}.json").exists():
-    n += 1
-    candidate = f"{stem}-{n}"
-  return candidate
+def card_name(device: str) -> str:
+  """The card part of a results file's name: ``NVIDIA H100 80GB HBM3`` -> ``h100``,
+  ``NVIDIA H200`` -> ``h200``, ``cpu`` -> ``cpu``; devices joined by ``+`` (numbers collected
+  from several) card by card, ``h200+h100``. The vendor and the memory size are dropped."""
+  cards = []
+  for one in device.split("+"):
+    words = one.replace("_", " ").split()
+    if words[:1] == ["NVIDIA"]:
+      words = words[1:]
+    words = [w for w in words if not re.fullmatch(r"\d+GB|HBM\w*", w)]
+    cards.append(re.sub(r"[^a-z0-9]+", "_", " ".join(words).lower()).strip("_") or "device")
+  return "+".join(cards)
 
 
 def save_results(name: str, title: str, table: str, data: dict, command: str,
                  made_on: tuple[str, str, int] | None = None) -> Path:
-  """Writes ``benchmarks/results/<name>-<date>-<device>.{md,json}`` (``-2``, ``-3``, ...
-  appended when that name is taken) and returns the md path.
+  """Writes ``benchmarks/results/<name>-<card>.{md,json}`` (``card_name``), replacing the
+  files of an earlier run of the same benchmark, task and card (git keeps them; the date is
+  inside the files), and returns the md path. ``name`` is the benchmark and its task (and a
+  tag, where one benchmark measures several things on a task).
 
   ``made_on``: (date, device kind, device count) of numbers this process only collects
   (runs made earlier, elsewhere); default: today, on this process's devices."""
   RESULTS.mkdir(parents=True, exist_ok=True)
   date, device, count = made_on or (datetime.date.today().isoformat(), device_name(),
                                     len(jax.devices()))
-  stem = f"{name}-{date}-{device.replace(' ', '_')}"
-  stem = _unused_stem(stem)
+  stem = f"{name}-{card_name(device)}"
   software = ("" if made_on else
               f" jax {jax.__version__}, Python {platform.python_version()}.")
   # a precision the user set (JAX_DEFAULT_MATMUL_PRECISION) changes GPU numbers: say it

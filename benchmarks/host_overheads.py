@@ -29,7 +29,7 @@ import common
 from cgail_jax import checkpoint, envs
 from cgail_jax.host import cli, curves
 
-RUN = common.RESULTS / "recipe_job_o-2026-12-24-NVIDIA_H200" / "run_walker2d"
+RUN = common.RESULTS / "recipe_job_o-h200" / "run_walker2d"
 
 
 @dataclasses.dataclass
@@ -43,7 +43,7 @@ class Args:
   run: Path = RUN
   """A run.py run directory (metrics.csv) whose curves are drawn."""
   save: bool = True
-  """Write benchmarks/results/host_overheads-<date>-<device>.{md,json}."""
+  """Write benchmarks/results/host_overheads-<card>.{md,json}."""
 
 
 def env_state(task: str, n: int):

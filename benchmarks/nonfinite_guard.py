@@ -46,7 +46,7 @@ class Args:
   repeats: int = 3
   """Chunks timed for each program, after one to warm up."""
   save: bool = True
-  """Write benchmarks/results/nonfinite_guard_<task>-<date>-<device>.{md,json}."""
+  """Write benchmarks/results/nonfinite_guard_<task>-<card>.{md,json}."""
 
 
 def program(args: Args, cfg: RunConfig, guard: bool, expert):

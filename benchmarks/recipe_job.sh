@@ -4,7 +4,7 @@
 # PLAN t (default): run.py's default recipe (k = 0, 0.1, 1, 10 x 5 seeds, issue 41's
 #   command) on each task of TASKS (default: halfcheetah), one after another, each alone on
 #   the card: its scores after every chunk and its wall time (five programs side by side
-#   slowed each other: benchmarks/results/shared_card_chunks-2026-12-21-NVIDIA_H200.md).
+#   slowed each other: benchmarks/results/shared_card_chunks-h200.md).
 # PLAN m: what issue 42's grid costs beside C-GAIL/GAIL: reproduce.py's BC, DAgger and AIRL
 #   programs (5 seeds, the recipes' budgets) on each task of TASKS (default: hopper), one
 #   after another, each alone on the card.
@@ -25,7 +25,7 @@
 #   seven programs left them one chunk or none), learning rate 3e-4, 20 chunks.
 # PLAN o: one program alone on the card per task of TASKS (default: walker2d halfcheetah),
 #   one after another (side by side, plan h's programs slowed each other:
-#   benchmarks/results/recipe_job_f-2026-12-24-NVIDIA_H200.md):
+#   benchmarks/results/recipe_job_f-h200.md):
 #   Walker2d with the std floor 0.2, HalfCheetah under brax's PPO, both at 2048 x 10, a
 #   gradient penalty of weight 0 (off) or 10, entropy cost 1e-3 or 1e-2 (Ant's 1e-2 beat
 #   1e-3 in plan f) and the discriminator's learning rate 3e-4 or 1e-4 crossed, 2 seeds,

@@ -5,7 +5,7 @@ Static ingredients (sizes, switches) are ``--static`` and fix the program; trace
 (learning rates, clip norms, penalty weights, k) are ``--grid``, and every combination,
 times ``--k`` and ``--seeds``, is one run of the vmapped sweep. Several static variants are
 several processes, side by side on one card (``--mem-fraction``). Writes
-``benchmarks/results/recipe_search_<task's file name>_<tag>-<date>-<device>.{md,json}``: per
+``benchmarks/results/recipe_search_<task's file name>_<tag>-<card>.{md,json}``: per
 configuration the final and best normalised score (mean over seeds), env steps and seconds
 to 0.9, and the oscillation (std over chunks) in the last 20% of the run.
 

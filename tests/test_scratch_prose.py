@@ -61,7 +61,7 @@ def test_walker2ds_early_lead_and_late_lag():
 
 
 def test_the_cut_walker2d_run_as_recipes_log_quotes_it():
-  with open(ROOT / "benchmarks" / "results" / "recipe_job_o-2026-12-24-NVIDIA_H200"
+  with open(ROOT / "benchmarks" / "results" / "recipe_job_o-h200"
             / "run_walker2d" / "metrics.csv", newline="") as f:
     row = next(r for r in csv.DictReader(f) if float(r["env_steps"]) == 11_468_800)
   mean = {k: np.mean([float(row[f"eval/normalized_score[k={k},seed={s}]"]) for s in SEEDS])

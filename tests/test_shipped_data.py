@@ -29,7 +29,7 @@ def test_each_shipped_demo_file_matches_its_sidecar_and_its_expert(npz):
 
 def test_cheetahruns_training_table_and_data_row_are_its_files():
   # benchmarks/results' per-chunk table and data/README.md's row, against the run and files
-  name = "expert_training_playground_cheetahrun-2026-12-24-NVIDIA_H100_80GB_HBM3"
+  name = "expert_training_playground_cheetahrun-h100"
   folder = demos.REPO_ROOT / "benchmarks" / "results" / name
   with open(folder / "metrics.csv", newline="") as f:
     rows = list(csv.DictReader(f))

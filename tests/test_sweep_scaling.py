@@ -56,15 +56,29 @@ def test_more_devices_than_jax_sees_exits_2_before_any_is_measured(capsys):
   assert "RESULT" not in out
 
 
-def test_saving_twice_on_one_day_and_device_keeps_the_first_files(tmp_path, monkeypatch):
+def test_saving_again_on_the_same_card_replaces_the_files_under_one_name(tmp_path, monkeypatch):
+  import json
   import common
   monkeypatch.setattr(common, "RESULTS", tmp_path)
-  first = common.save_results("probe", "Probe", "| a |\n", {"n": 1}, "python probe.py")
-  second = common.save_results("probe", "Probe", "| b |\n", {"n": 2}, "python probe.py")
-  assert first != second and second.name == first.name.replace(".md", "-2.md")
-  assert "| a |" in first.read_text() and "| b |" in second.read_text()
-  assert '"n": 1' in first.with_suffix(".json").read_text()
-  assert '"n": 2' in second.with_suffix(".json").read_text()
+  first = common.save_results("probe_hopper", "Probe", "| a |\n", {"n": 1}, "python probe.py",
+                              made_on=("2026-12-14", "NVIDIA H100 80GB HBM3", 1))
+  second = common.save_results("probe_hopper", "Probe", "| b |\n", {"n": 2}, "python probe.py",
+                               made_on=("2026-12-15", "NVIDIA H100 80GB HBM3", 1))
+  assert first == second == tmp_path / "probe_hopper-h100.md"
+  assert sorted(p.name for p in tmp_path.iterdir()) == ["probe_hopper-h100.json",
+                                                         "probe_hopper-h100.md"]
+  assert "| b |" in second.read_text() and "Date: 2026-12-15." in second.read_text()
+  assert json.loads(second.with_suffix(".json").read_text())["n"] == 2
+  other = common.save_results("probe_hopper", "Probe", "| c |\n", {}, "python probe.py",
+                              made_on=("2026-12-15", "NVIDIA H200+NVIDIA H100 80GB HBM3", 2))
+  assert other.name == "probe_hopper-h200+h100.md"
+
+
+def test_a_card_is_named_by_its_model_without_vendor_or_memory():
+  import common
+  assert [common.card_name(d) for d in ("NVIDIA H100 80GB HBM3", "NVIDIA H200", "cpu",
+                                        "NVIDIA GeForce RTX 4090")] == [
+      "h100", "h200", "cpu", "geforce_rtx_4090"]
 
 
 def test_a_results_file_says_a_matmul_precision_the_user_set(tmp_path, monkeypatch):
