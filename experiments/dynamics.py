@@ -1,6 +1,6 @@
 """Phase portraits, stability map and eigenvalue table of the control-theory model of GAIL.
 
-    python experiments/dynamics.py [--out results/dynamics] [--force]
+    python experiments/dynamics.py [--out results/control_theory/dynamics] [--force]
 
 Writes phase_{gail,d_controlled,controlled}.png, distance_to_goal.png and stability_map.png,
 and prints, for each system and k, the residual and eigenvalues at z* = (1/2, E) and the
@@ -35,7 +35,7 @@ TITLES = {"gail": "plain GAIL (eq. 14-15)", "d_controlled": "D-controlled (u2 = 
 
 @dataclasses.dataclass
 class Config:
-  out: pathlib.Path = pathlib.Path("results/dynamics")
+  out: pathlib.Path = pathlib.Path("results/control_theory/dynamics")
   """Directory the PNGs are written to (created if missing)."""
   force: bool = False
   """Overwrite PNGs already in --out."""

@@ -1,5 +1,5 @@
 """Discriminator-only controlled GAIL (alpha = 0) against the fully controlled one (issue 8),
-5 seeds in one vmapped program, written to results/generator_control/<task>.{md,json}.
+5 seeds in one vmapped program, written to results/control_theory/generator_control/<task>.{md,json}.
 
   python experiments/generator_control_report.py --env hopper --alpha 0,-0.1
   python experiments/generator_control_report.py --env pointmass --seeds 2 --total-steps 8000 \

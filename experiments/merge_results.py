@@ -3,7 +3,7 @@ same task, each program keeping its own device, date and commit in run.json.
 
 For a task whose methods did not all fit one device command:
 
-    python experiments/merge_results.py --into results/hopper --source /tmp/r/hopper \\
+    python experiments/merge_results.py --into results/table1/hopper --source /tmp/r/hopper \\
         --programs bc dagger airl
 
 Programs are run.json's: cgail (C-GAIL's gains and GAIL), airl, bc, dagger.

@@ -1,8 +1,8 @@
 """Writes Table 1 (table1.md) and Figure 1 (figure1.png) from a results tree, and prints the
 tables.
 
-    python experiments/report.py                        # reads and writes results/
-    python experiments/report.py --results results --out /tmp/report --force
+    python experiments/report.py                        # reads and writes results/table1/
+    python experiments/report.py --results results/table1 --out /tmp/report --force
 
 The tree is the one experiments/reproduce.py writes; experiments/paper/results_tree.py
 describes it and the statistics. Its task trees are found by what they hold; every other
@@ -26,7 +26,7 @@ from paper import report
 
 @dataclasses.dataclass
 class Args:
-  results: Path = Path("results")
+  results: Path = Path("results/table1")
   """Results tree: <task>/reference.json and <task>/<method>/eval.json (+ curves.csv)."""
   out: Path | None = None
   """Directory table1.md and figure1.png go to (default: --results)."""

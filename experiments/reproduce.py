@@ -1,6 +1,6 @@
 """Table 1 for one task: C-GAIL (k = 0.1, 1, 10) and GAIL (k = 0) in one vmapped program,
 the same warm-started from BC in another, AIRL, BC and DAgger, 5 seeds each, written to
-results/<task>/ for experiments/report.py.
+results/table1/<task>/ for experiments/report.py.
 
   python experiments/reproduce.py --env hopper
   python experiments/reproduce.py --env hopper --methods cgail gail --max-seconds 3000

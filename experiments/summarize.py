@@ -3,7 +3,7 @@ Markdown documents from the committed runs' files (eval.json, metrics.csv, confi
 start.json, results trees), in place; ``experiments/paper/doc_tables.py`` has the marker
 format, ``experiments/paper/table_stats.py`` every statistic.
 
-    python experiments/summarize.py results/recipe_defaults_alone/README.md
+    python experiments/summarize.py results/warm_start/README.md
     python experiments/summarize.py --check     # every document: exit 1 if a table is stale
 """
 

@@ -27,7 +27,7 @@ def _results_readmes() -> list[Path]:
 def test_every_table_in_a_document_matches_the_files_of_its_runs():
   docs = doc_tables.documents(ROOT)
   assert ROOT / "README.md" in docs
-  assert ROOT / "results" / "recipe_defaults_alone" / "README.md" in docs
+  assert ROOT / "results" / "warm_start" / "README.md" in docs
   stale = {str(d.relative_to(ROOT)): doc_tables.stale(d) for d in docs}
   stale = {d: diff for d, diff in stale.items() if diff}
   assert not stale, ("tables that differ from their runs' files (python experiments/"

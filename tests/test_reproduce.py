@@ -251,7 +251,7 @@ def test_collect_rebuilds_the_tree_from_the_run_directories(tree, tmp_path, caps
 
 
 def test_collect_takes_a_finished_run_kept_without_its_checkpoints(tree, tmp_path):
-  """A committed copy of a run (config.json, eval.json, metrics.csv: results/scratch/<task>)
+  """A committed copy of a run (config.json, eval.json, metrics.csv: results/from_scratch/<task>)
   gives the rows the whole run directory gives."""
   args, task_dir = tree
   for program in ("cgail", "bc"):

@@ -1,4 +1,4 @@
-"""The numbers results/scratch/README.md's prose quotes about HalfCheetah's and Walker2d's
+"""The numbers results/from_scratch/README.md's prose quotes about HalfCheetah's and Walker2d's
 runs, recomputed from their metrics.csv: a run replaced, or a number mistyped, fails here
 (the tables beside the prose are generated and checked by test_doc_tables.py)."""
 
@@ -8,7 +8,7 @@ import numpy as np
 
 from conftest import ROOT
 
-SCRATCH = ROOT / "results" / "scratch"
+SCRATCH = ROOT / "results" / "from_scratch"
 PROSE = (SCRATCH / "README.md").read_text()
 SEEDS = range(5)
 

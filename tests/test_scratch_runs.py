@@ -1,4 +1,4 @@
-"""results/scratch/ holds what its README says: each task's run directory ran the issue's
+"""results/from_scratch/ holds what its README says: each task's run directory ran the issue's
 command (k = 0, 0.1, 1, 10 x 5 seeds, no recipe flag) at the recipe that is today's default
 for its task, and finished every chunk. A default changed without a new run fails here."""
 
@@ -11,7 +11,7 @@ from cgail_jax.host import build
 
 from conftest import ROOT
 
-SCRATCH = ROOT / "results" / "scratch"
+SCRATCH = ROOT / "results" / "from_scratch"
 RUNS = sorted(p.parent for p in SCRATCH.glob("*/config.json"))
 # flags the command leaves to the recipe (config.json writes some recipe defaults out)
 LEFT_TO_THE_RECIPE = ("num_envs", "learning_rate", "entropy_cost", "policy_min_std",

@@ -11,7 +11,7 @@ from paper import results_tree
 
 from conftest import ROOT
 
-TABLE1 = ROOT / "results" / "table1"
+TABLE1 = ROOT / "results" / "table1" / "rebuild"
 TASKS = sorted(p.parent.name for p in TABLE1.glob("*/reference.json"))
 
 

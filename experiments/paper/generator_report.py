@@ -53,7 +53,7 @@ class Args:
   eval_episodes: int = _RUN.eval_episodes
   density_steps: int | None = None
   """BC steps fitting the expert density (None: the runner's)."""
-  results: Path = Path("results/generator_control")
+  results: Path = Path("results/control_theory/generator_control")
   runs_dir: Path = Path("runs/generator_control")
   force: bool = False
   """Replace existing results for the task and its run directory."""

@@ -104,8 +104,8 @@ class Args:
   recipes.WARM_BC_STEPS)."""
   run_dirs: tuple[str, ...] = ()
   """PROGRAM=DIR: the run directory of PROGRAM (default <runs-dir>/PROGRAM), e.g. with
-  --collect a committed run, cgail=results/scratch/hopper."""
-  results: Path = Path("results")
+  --collect a committed run, cgail=results/from_scratch/hopper."""
+  results: Path = Path("results/table1")
   """Results tree; this writes <results>/<env>/."""
   runs_dir: Path | None = None
   """Where the run directories go (None: runs/reproduce/<env>)."""

@@ -11,7 +11,7 @@
 # Do not pass --methods, --results or --runs-dir: the specs and OUT set them.
 #   bash experiments/paper/reproduce_programs.sh 570 out ant:cgail,gail ant:airl -- \
 #     --total-steps 3000000 --num-envs 256 --chunks 10 --eval-episodes 32 --deadline-seconds 540
-# Why per program (results/policy_min_std/README.md, 2026-12-15): one H200 ran Ant's
+# Why per program (results/table1/policy_min_std/README.md, 2026-12-15): one H200 ran Ant's
 # C-GAIL/GAIL, Ant's AIRL and Walker2d's AIRL side by side in 217, 201 and 308 s, every chunk;
 # reproduce_tasks.sh's one process per task runs a task's programs one after another.
 set -u

@@ -8,7 +8,7 @@
 # themselves in time and write their results. The exit status is 1 if any task failed.
 #   bash experiments/paper/reproduce_tasks.sh 560 logs ant hopper swimmer -- --total-steps 3000000 \
 #     --num-envs 256 --deadline-seconds 520
-# Measured (2026-12-14, one H100, results/README.md): five tasks side by side were far
+# Measured (2026-12-14, one H100, results/table1/README.md): five tasks side by side were far
 # slower than one alone. Each program's evaluation after a chunk steps a few hundred envs,
 # latency-bound, and under five processes' time-slicing a chunk of BC took 7 s (Ant) to
 # 54 s (HalfCheetah) on average, DAgger's first on Hopper 127 s; only Swimmer finished

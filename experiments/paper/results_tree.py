@@ -334,7 +334,7 @@ def survey(root: str | Path) -> tuple[list[str], list[str]]:
 
 def load_results(root: str | Path, tasks: list[str] | None = None) -> dict[str, TaskResults]:
   """The task trees under ``root`` (``survey``'s, unless the caller has them as ``tasks``)
-  in the paper's column order; other folders (results/dynamics, a folder of probes or of
+  in the paper's column order; other folders (results/control_theory, a folder of probes or of
   run directories) are skipped."""
   if tasks is None:
     tasks, _ = survey(root)

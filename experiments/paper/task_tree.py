@@ -76,7 +76,7 @@ def collected_run(p: Program) -> tuple[RunConfig, dict, float]:
   latest = run.latest_checkpoint()
   done = evaluated.get("chunks_done")
   if latest is None and isinstance(done, int) and done >= 1 and done == evaluated.get("chunks"):
-    # a copy of a finished run kept without its checkpoints (results/scratch/<task>): its
+    # a copy of a finished run kept without its checkpoints (results/from_scratch/<task>): its
     # eval.json is of its last chunk, as no chunk came after
     latest = (done, None)
   if latest is None:
