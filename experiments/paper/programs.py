@@ -51,7 +51,7 @@ METHODS = ("cgail", "gail", "airl", "bc", "dagger", "gail_warm", "cgail_warm")
 CGAIL_KS = (0.1, 1.0, 10.0)
 _RUN = RunConfig()  # the runner's defaults
 # Under a deadline each program gets a share of the time left, in proportion to these
-# weights (its seconds alone on one card at Table 1's settings; docs/decisions.md) among the
+# weights (its seconds alone on one card at Table 1's settings; docs/history.md) among the
 # programs still to run, so none is starved; the paper's C-GAIL runs last, with what the
 # others leave.
 RUN_ORDER = ("bc", "dagger", "airl", "cgail_warm", "cgail")
