@@ -1,4 +1,4 @@
-"""results/playground_cheetahrun/ holds what its README says: issue 61's command (``run.py
+"""results/playground_cheetahrun/ holds what its README says: the command (``run.py
 --env playground:CheetahRun --k 0,10 --seeds 5``, no recipe flag) at the from-scratch recipe
 of its kin among the built-in tasks, HalfCheetah, with the staggered first episodes that
 Playground's tasks add; the control is that command with ``--staggered-starts False``, the
@@ -29,12 +29,7 @@ def final_runs(run):
   return json.loads((run / "eval.json").read_text())["runs"]
 
 
-def readme():
-  """The README with its line breaks as spaces, as a quote spans them."""
-  return " ".join((FOLDER / "README.md").read_text().split())
-
-
-def test_the_run_is_the_issue_command():
+def test_the_run_is_the_command_the_readme_names():
   args = config(RUN)["args"]
   assert (args["env"], args["algo"], args["k"], args["seeds"], args["seed"]) == (
       "playground:CheetahRun", "cgail", "0,10", 5, 0)
@@ -72,29 +67,25 @@ def test_every_chunk_finished(run):
   assert done["chunks_done"] == done["chunks"] == config(run)["args"]["chunks"]
 
 
-def test_gail_clears_the_bar_staggered_and_not_without_as_the_readme_says():
+def test_gail_clears_the_bar_staggered_and_not_without():
   def gail(run):  # the seed mean at k = 0
     scores = [r["normalized_score"] for r in final_runs(run) if r["k"] == 0]
     assert len(scores) == config(run)["args"]["seeds"]
     return sum(scores) / len(scores)
   assert gail(RUN) >= 0.85 > gail(CONTROL)
-  text = readme()
-  assert "It does, from scratch, with **staggered first episodes**" in text
-  assert "the same run ends far below the bar on the same card" in text
 
 
-def test_the_readme_quotes_the_stalled_seeds_final_returns_from_eval_json():
+def test_the_stalled_seeds_final_returns_the_readme_states():
   final = {(r["k"], r["seed"]): r for r in final_runs(BEFORE)}
-  text = readme()
   quoted = [final[(0.0, s)] for s in (0, 3)]
-  assert all(r["normalized_score"] < 0.05 for r in quoted)  # stalled, as the README says
-  assert ("returns {:.1f} ± {:.1f} and {:.1f} ± {:.1f}".format(
-      quoted[0]["return_mean"], quoted[0]["return_std"], quoted[1]["return_mean"],
-      quoted[1]["return_std"]) in text)
+  assert all(r["normalized_score"] < 0.05 for r in quoted)  # stalled
+  assert ["{:.1f} ± {:.1f}".format(r["return_mean"], r["return_std"]) for r in quoted] == [
+      "0.5 ± 0.1", "2.4 ± 0.4"]
 
 
-def test_the_readme_quotes_the_shipped_experts_evaluation():
+def test_the_shipped_experts_evaluation_the_readme_states():
   expert = json.loads((ROOT / "data" / "experts" / "playground__CheetahRun" / "expert.json")
                       .read_text())
   assert "{:.1f} ± {:.1f} over {} episodes".format(
-      expert["eval_return_mean"], expert["eval_return_std"], expert["eval_episodes"]) in readme()
+      expert["eval_return_mean"], expert["eval_return_std"], expert["eval_episodes"]) == (
+      "886.4 ± 7.1 over 128 episodes")

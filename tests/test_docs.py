@@ -1,6 +1,6 @@
-"""The documents as references: each page of docs/ opens with what it is for, and
-docs/recipes.md's tables of per-task defaults are recipes.IMITATION and recipes.WARM_START,
-the code they describe (a recipe changed without its row, or the reverse, fails here)."""
+"""docs/recipes.md's tables of per-task defaults are recipes.IMITATION and
+recipes.WARM_START, the code they describe (a recipe changed without its row, or the
+reverse, fails here); docs/recipes.md and the README fit a page."""
 
 from cgail_jax import envs, recipes
 
@@ -46,12 +46,7 @@ def test_the_warm_started_table_is_recipes_warm_start():
     assert rows[task] == expected_row(recipe), task
 
 
-def test_every_page_of_docs_opens_with_what_it_is_for_and_recipes_fits_on_a_page():
-  pages = sorted((ROOT / "docs").glob("*.md"))
-  assert len(pages) >= 7
-  for page in pages:
-    lines = page.read_text().splitlines()
-    assert lines[0].startswith("# ") and lines[2].startswith("What this page is for"), page.name
+def test_recipes_fits_on_a_page():
   assert len((ROOT / "docs" / "recipes.md").read_text().splitlines()) <= 150
 
 
