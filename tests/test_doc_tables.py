@@ -104,13 +104,13 @@ def test_grid_gives_seed_mean_and_lowest_seed_and_the_programs_facts(tmp_path):
   make_run(tmp_path / "hopper")
   (tmp_path / "job.txt").write_text("run.py walker2d: exit 0 at 7 s\n"
                                     "run.py hopper: exit 124 at 31 s\n")
-  table = render("grid cols=chunks,wall,exit,loop_s,init,floor,commit,precision\n"
+  table = render("grid cols=chunks,wall,loop_s,commit,precision\n"
                  "hopper | job=job.txt", tmp_path)
   header = table.splitlines()[0]
   assert "k = 0 (GAIL)" in header and "k = 10" in header
   # k=0: (0.9 + 0.7) / 2 = 0.8, lowest 0.7; k=10: (1.0 + 0.96) / 2 = 0.98, lowest 0.96
-  assert rows(table) == [["hopper", "3 of 4 (0.0003M)", "31", "124", "19", "BC", "0.001",
-                          "0123456", "default", "0.800 (0.700)", "0.980 (0.960)"]]
+  assert rows(table) == [["hopper", "3 of 4 (0.0003M)", "31", "19", "0123456", "default",
+                          "0.800 (0.700)", "0.980 (0.960)"]]
 
 
 def test_seeds_option_and_the_other_final_cells(tmp_path):
@@ -285,7 +285,7 @@ def test_job_lines_take_the_commands_own_time_when_it_is_given(tmp_path):
   job = tmp_path / "job.txt"
   job.write_text("# a comment: exit 9 at 9 s\nrun.py a: exit 0 at 530 s (started at 40 s: 490 s)\n"
                  "run.py b: exit 0 at 12 s\nrun.py b: exit 1 at 14 s\n")
-  assert doc_tables.job_seconds(job, "run.py a") == (490, 0)
+  assert doc_tables.job_seconds(job, "run.py a") == 490
   with pytest.raises(SummaryError, match="2 lines 'run.py b: exit"):
     doc_tables.job_seconds(job, "run.py b")
 

@@ -75,7 +75,7 @@ from paper.table_stats import (GROUP_STATS, group_stat, heading, parse_seeds, so
 
 # benchmarks/recipe_job.sh's job.txt: "<what>: exit <rc> at <s> s", from the command's start;
 # a hand-written line may add "(started at <s0> s: <took> s)".
-_JOB_LINE = re.compile(r"^(?P<what>.+?): exit (?P<rc>\d+) at (?P<at>\d+) s"
+_JOB_LINE = re.compile(r"^(?P<what>.+?): exit \d+ at (?P<at>\d+) s"
                        r"(?: \(started at \d+ s: (?P<took>\d+) s\))?$")
 
 LAYOUTS = ("grid", "transpose", "groups", "curve", "phase", "claims", "search")
@@ -146,16 +146,16 @@ def load_sources(spec: Spec, folder: Path) -> list[Source]:
   return out
 
 
-def job_seconds(path: Path, what: str) -> tuple[int, int]:
-  """(seconds, exit status) of the line ``what: exit RC at S s`` of a job file; S is the
-  time from the job's start unless the line says how long the command itself took."""
+def job_seconds(path: Path, what: str) -> int:
+  """The seconds of the line ``what: exit RC at S s`` of a job file: S, the time from the
+  job's start, unless the line says how long the command itself took."""
   if not path.is_file():
     raise SummaryError(f"{path}: missing")
   found = []
   for line in path.read_text().splitlines():
     m = _JOB_LINE.match(line.strip())
     if m and m["what"] == what:
-      found.append((int(m["took"] or m["at"]), int(m["rc"])))
+      found.append(int(m["took"] or m["at"]))
   if len(found) != 1:
     raise SummaryError(f"{path}: {len(found)} lines '{what}: exit ...', need exactly one")
   return found[0]

@@ -190,7 +190,6 @@ def _run_facts(path: Path, data: dict, header, rows) -> dict:
   config = _json(path / "config.json") if (path / "config.json").is_file() else {}
   recipe = config.get("recipe") or {}
   ppo = recipe.get("ppo") or {}
-  args = config.get("args") or {}
   clock = [float(r[CLOCK]) for r in rows if r.get(CLOCK) not in ("", None)]
   return {
       "task": data.get("task"),
@@ -198,8 +197,6 @@ def _run_facts(path: Path, data: dict, header, rows) -> dict:
       "steps_per_run": data.get("steps_per_run"), "commit": data.get("commit"),
       "device": data.get("device"), "loop_s": clock[-1] if clock else None,
       "clock": np.array(clock, np.float64),
-      "init_from_bc": recipe.get("init_from_bc", args.get("init_from_bc")),
-      "policy_min_std": ppo.get("policy_min_std"),
       "matmul_precision": recipe.get("matmul_precision"),
       "num_envs": ppo.get("num_envs"),
       "staggered_starts": ppo.get("staggered_starts", False),

@@ -162,24 +162,21 @@ def _seeds(g: Group, d: int) -> str:
 
 GROUP_STATS: dict[str, Callable[[Group, str | None, int], str]] = {
     "mean": lambda g, a, d: num(g.final.mean(), d),
-    "low": lambda g, a, d: num(g.final.min(), d),
-    "high": lambda g, a, d: num(g.final.max(), d),
     "mean_low": lambda g, a, d: f"{num(g.final.mean(), d)} ({num(g.final.min(), d)})",
     "mean_range": lambda g, a, d: (f"{num(g.final.mean(), d)} ({num(g.final.min(), d)} to "
                                    f"{num(g.final.max(), d)})"),
     "mean_std": lambda g, a, d: f"{num(g.final.mean(), d)} ± {num(g.final.std(), d)}",
     "seeds": lambda g, a, d: _seeds(g, d),
     "mean_seeds": lambda g, a, d: f"{num(g.final.mean(), d)} ({_seeds(g, d)})",
-    "n": lambda g, a, d: str(len(g.seeds)),
     "stays": _stays, "min_mean": _min_mean, "min_run": _min_run, "peak": _peak,
     "means": _means, "reach": _reach, "bests": _bests, "low_after": _low_after, "avg_until": _avg_until,
     "above": _above, "last20": _last20, "osc": _osc,
 }
 GROUP_HEADINGS = {
-    "mean": "mean", "low": "lowest seed", "high": "highest seed",
+    "mean": "mean",
     "mean_low": "mean (lowest seed)", "mean_range": "mean (lowest to highest seed)",
     "mean_std": "mean ± std over seeds", "seeds": "per seed", "mean_seeds": "mean (per seed)",
-    "n": "seeds", "stays": "seed mean >= {arg} from", "min_mean": "lowest seed mean from {arg}",
+    "stays": "seed mean >= {arg} from", "min_mean": "lowest seed mean from {arg}",
     "min_run": "lowest run from {arg}", "peak": "highest seed mean from {arg}",
     "means": "seed means from {arg}", "reach": "per seed, first above {arg}",
     "bests": "each seed's best", "low_after": "each seed's lowest after passing {arg}", "avg_until": "seed mean averaged to {arg}",
@@ -220,25 +217,21 @@ def _device(s: Source) -> str:
   return text.split(" (")[0].split()[0] if text.strip() else "-"
 
 
-def _wall(s: Source, which: int) -> str:
+def _wall(s: Source) -> str:
   job = s.facts.get("job")
   if job is None:
     raise SummaryError(f"{s.path}: wall needs the source's job=FILE:WHAT")
-  return str(job[which])
+  return str(job)
 
 
 SOURCE_STATS: dict[str, Callable[[Source, str | None, int], str]] = {
     "chunks": lambda s, a, d: (f"{_fact(s, 'chunks_done')} of {_fact(s, 'chunks')} "
                                f"({steps_text(_fact(s, 'steps_per_run'))})"),
     "steps": lambda s, a, d: steps_text(_fact(s, "steps_per_run")),
-    "wall": lambda s, a, d: _wall(s, 0),
-    "exit": lambda s, a, d: _wall(s, 1),
+    "wall": lambda s, a, d: _wall(s),
     "loop_s": lambda s, a, d: f"{_fact(s, 'loop_s'):.0f}",
     "first_chunk_s": lambda s, a, d: f"{_fact(s, 'clock')[0]:.1f}",
     "chunk_s": _chunk_seconds,
-    "init": lambda s, a, d: "BC" if s.facts.get("init_from_bc") else "scratch",
-    "floor": lambda s, a, d: f"{s.facts['policy_min_std']:g}" if s.facts.get(
-        "policy_min_std") is not None else "-",
     "precision": lambda s, a, d: _precision(s),
     "commit": lambda s, a, d: str(_fact(s, "commit"))[:7],
     "device": lambda s, a, d: _device(s),
@@ -247,8 +240,7 @@ SOURCE_STATS: dict[str, Callable[[Source, str | None, int], str]] = {
 }
 SOURCE_HEADINGS = {
     "chunks": "chunks (steps per run)", "steps": "steps per run", "wall": "process wall s",
-    "exit": "exit", "loop_s": "loop s", "first_chunk_s": "first chunk s",
-    "chunk_s": "later chunks s", "init": "policy starts from", "floor": "std floor",
+    "loop_s": "loop s", "first_chunk_s": "first chunk s", "chunk_s": "later chunks s",
     "precision": "matmul precision", "commit": "commit", "device": "device",
     "train_s": "program wall s",
     "run_s": "run wall s",
