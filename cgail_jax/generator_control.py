@@ -46,7 +46,7 @@ From eq. 30 to a sampled loss (c = p(s), y = pi(a|s), D_p = the paper's D = 1 - 
    alpha_p = c * alpha here. lam is PPO's entropy_cost.
 6. Trust region. Unclipped, the term runs away: |g| reaches alpha e^M ~ 15 against
    advantages normalised to 1, and over PPO's epochs the policy moves far from pi_old
-   (the run that showed it: docs/decisions.md). ``adversarial`` therefore passes PPO's
+   (the run that showed it: docs/history.md). ``adversarial`` therefore passes PPO's
    clip_eps: the term is PPO's clipped surrogate with -c as its advantage.
 
 Stability. ``assumption_4_1`` checks the paper's region (with alpha_p = c alpha; c = 1

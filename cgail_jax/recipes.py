@@ -8,7 +8,7 @@
 - ``BC``, ``DAGGER``: the supervised baselines.
 - ``SMOKE``: the tiny sizes of ``--preset smoke``.
 
-Why each value is what it is, and what else was tried: docs/decisions.md.
+Why each value is what it is, and what else was tried: docs/history.md.
 """
 
 from __future__ import annotations

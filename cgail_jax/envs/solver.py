@@ -5,7 +5,7 @@ Hopper and Walker2d on their XML settings (Newton, iterations 4, ls_iterations 5
 why they step 6-10x slower on a GPU. ``TUNED`` is chosen by
 ``benchmarks/solver_settings.py``: the fastest setting whose 1000-step random-action
 rollout of 4096 envs stays finite and whose mean |qpos - qpos(brax)| over the first 50
-steps is at most 0.01 (the measurements: docs/decisions.md).
+steps is at most 0.01 (the measurements: docs/history.md).
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ BRAX = {
 
 # The fastest setting within the drift limit per task; 3 iterations drift past it on
 # Walker2d and HalfCheetah. Speed-ups, drifts, and the settings older experts used:
-# docs/decisions.md.
+# docs/history.md.
 TUNED = {
     "ant": BRAX["ant"],
     "halfcheetah": SolverSettings("newton", 4, 4),

@@ -70,7 +70,7 @@ class RunConfig:
   policy_min_std: Annotated[float | None, DEFAULT_IN_DOC] = None
   """Floor of the policy's std (default: the task's recipe, 1e-3): softplus(x) + floor (a
   vector std is clamped at it), a lower bound on the policy's entropy, which deterministic
-  demos otherwise pull down (results/policy_min_std/README.md)."""
+  demos otherwise pull down (results/table1/policy_min_std/README.md)."""
   policy_init_std: Annotated[float | None, DEFAULT_IN_DOC] = None
   """The policy's std at the start, above the floor (default: the recipes' softplus std
   starts at softplus(0) + the floor, 0.69 at their 1e-3, so a larger --policy-min-std also

@@ -39,7 +39,7 @@ DIAGNOSTICS = (
      None, (-0.02, 1.02)),
 )
 COLUMNS_A_ROW = 3
-# Drawing is slow beside a short run's chunks (docs/decisions.md, "The host loop"): the
+# Drawing is slow beside a short run's chunks (docs/history.md, "The host loop"): the
 # loop redraws at most this often, and when it stops.
 EVERY_S = 30.0
 

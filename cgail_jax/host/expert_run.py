@@ -61,7 +61,7 @@ class Args:
   """PPO variant: recipe (the task's, in cgail_jax/recipes.py, as the shipped experts were
   trained) or brax (brax's PPO choices: tanh actions, per-minibatch lookahead advantages,
   masked truncation, Adam eps 1e-8, LeCun output init; level with brax's PPO on Ant at 4096
-  envs, docs/decisions.md). The flags below apply after it."""
+  envs, docs/history.md). The flags below apply after it."""
   policy_std: Annotated[str | None, DEFAULT_IN_DOC] = None
   """Policy std parametrisation: vector (state-independent) or softplus (a head of the
   policy MLP, as brax's PPO); default: the recipe's."""
@@ -71,7 +71,7 @@ class Args:
   advantages: Annotated[str | None, DEFAULT_IN_DOC] = None
   """When PPO recomputes advantages and value targets: iteration (once, before the
   epochs), epoch (before every epoch) or minibatch (for every minibatch, brax's; better on
-  Ant at 1024-4096 envs, docs/decisions.md); default: the recipe's."""
+  Ant at 1024-4096 envs, docs/history.md); default: the recipe's."""
   out: Annotated[Path | None, DEFAULT_IN_DOC] = None
   """Run directory (default runs/experts/<env>-s<seed>-<time>)."""
   resume: Path | None = None
