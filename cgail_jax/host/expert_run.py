@@ -12,7 +12,7 @@ import shutil
 import sys
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Callable
 
 import jax
 import numpy as np
@@ -20,10 +20,11 @@ import numpy as np
 from cgail_jax import envs, evaluation, recipes
 from cgail_jax.envs import nonfinite
 from cgail_jax.data import experts
-from cgail_jax.host import build as build_lib
-from cgail_jax.host import cli, interrupts, loop, rundir, runner
+from cgail_jax.host import cli, interrupts, loop, records, rundir, runner
 from cgail_jax.host.config import DEFAULT_IN_DOC
-from cgail_jax.ppo import PPO, PPOConfig, scan_steps
+from cgail_jax.host.settings import announce_recipe_from, check_num_envs
+from cgail_jax.ppo import PPO, PPOConfig
+from cgail_jax.step import iterations_per_chunk, make_chunk
 
 SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "train_expert.py"
 
@@ -109,14 +110,14 @@ def build(args: Args):
     config = dataclasses.replace(
         config, advantages_per_epoch=args.advantages == "epoch",
         advantages_per_minibatch=args.advantages == "minibatch")
-  build_lib.check_num_envs(config, args.num_envs is not None)
+  check_num_envs(config, args.num_envs is not None)
   config.validate()
   overrides = {k: getattr(args, k) for k in
                ("learning_rate", "entropy_cost", "discount", "reward_scale")
                if getattr(args, k) is not None}
   hparams = dataclasses.replace(recipe.hparams, **overrides)
   total = args.total_steps or recipe.total_steps
-  iters = loop.iterations_per_chunk(total, config.steps_per_iteration, args.chunks)
+  iters = iterations_per_chunk(total, config.steps_per_iteration, args.chunks)
   return config, hparams, iters
 
 
@@ -163,24 +164,23 @@ def main(args: Args) -> None:
               "ppo_hparams": dataclasses.asdict(hparams),
               "iterations_per_chunk": iters, "commit": commit,
               "device": cli.device_description(),
-              **build_lib.recipe_from_record(args.env, args.recipe_from)}
+              **records.recipe_from_record(args.env, args.recipe_from)}
     run = rundir.RunDir.create(out, record, force=args.force)
   resume_args = (["--save-expert", str(args.save_expert)] if args.save_expert else []) + (
       ["--force"] if args.force and args.save_expert else [])
   resume_command = runner.announce(run, SCRIPT, *resume_args)
-  build_lib.announce_recipe_from(args.env, args.recipe_from)
+  announce_recipe_from(args.env, args.recipe_from)
 
   raw_env = envs.make(args.env, args.solver)
   ppo = PPO.create(config, envs.wrap_for_training(raw_env, spec.episode_length),
                    raw_env.action_size)
   hp = hparams.as_arrays()
-  step = lambda h, s, k: ppo.train_step(h, s, k)
-  chunk = jax.jit(scan_steps(step, iters))
+  chunk = make_chunk(lambda h, s, k, _: ppo.train_step(h, s, k), iters, over_runs=False)
 
   @jax.jit
   def chunk_fn(state, key):
     key, k = jax.random.split(key)
-    state, metrics = chunk(hp, state, k)
+    state, metrics = chunk(hp, state, k, None)
     return state, key, metrics
 
   @jax.jit
@@ -199,15 +199,7 @@ def main(args: Args) -> None:
     return np.asarray(returns), int(bad)
 
   chunk_steps = iters * config.steps_per_iteration
-  kept = {}  # "last" and "best": host copies of a chunk's policy, as dicts (see _candidate)
-
-  def evaluate(state, chunk_index):
-    returns, _ = eval_returns(state.params["policy"], state.obs_stats,
-                              jax.random.PRNGKey(10_000 + chunk_index))
-    row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
-    kept["last"] = _candidate(state, chunk_index + 1, chunk_steps, row)
-    kept["best"] = better(kept.get("best"), kept["last"])
-    return row
+  evaluate = Kept(eval_returns, chunk_steps)
 
   key = jax.random.PRNGKey(args.seed)
   key, k_init = jax.random.split(key)
@@ -220,17 +212,16 @@ def main(args: Args) -> None:
         max_seconds=args.max_seconds, started=began, desc=f"expert {args.env}",
         postfix_key="eval/return_mean", task=args.env, reserve=lambda: eval_time.seconds)
   except rundir.TrainingDiverged as e:
-    if not kept:
+    if evaluate.last is None:
       raise
     diverged = e
-    done = kept["last"]["chunk"]
+    done = evaluate.last["chunk"]
 
-  if not kept:  # nothing ran (a resume of a finished run): the restored state
-    kept[args.keep] = _candidate(state, done, chunk_steps, {"eval/return_mean": None})
-  if kept.get(args.keep) is None:  # every chunk's evaluation was NaN or inf
+  chosen = (getattr(evaluate, args.keep) if evaluate.last is not None
+            else _candidate(state, done, chunk_steps, {"eval/return_mean": None}))
+  if chosen is None:  # every chunk's evaluation was NaN or inf
     raise rundir.RunError(f"{run.path}: no chunk's evaluation was finite, so --keep best "
                           "has none to keep; no expert written (try --keep last)")
-  chosen = kept[args.keep]
   returns, bad = eval_returns(chosen["policy"], chosen["obs_stats"],
                               jax.random.PRNGKey(20_000))  # fresh episodes
   history = rundir.read_metrics(run.path)
@@ -262,6 +253,26 @@ def main(args: Args) -> None:
 
 KEEP = ("best", "last")
 ADVANTAGES = ("iteration", "epoch", "minibatch")
+
+
+@dataclasses.dataclass
+class Kept:
+  """The host loop's ``evaluate`` of an expert run, and the policies ``--keep`` chooses
+  from: the last chunk's and the best-scored one's (``_candidate``'s host copies; ``best``
+  None while no chunk has scored a finite return, both None before any chunk ran)."""
+
+  returns: Callable  # (policy params, obs stats, key) -> (returns [episodes], non-finite)
+  chunk_steps: int
+  last: dict | None = None
+  best: dict | None = None
+
+  def __call__(self, state, chunk_index: int) -> dict:
+    returns, _ = self.returns(state.params["policy"], state.obs_stats,
+                              jax.random.PRNGKey(10_000 + chunk_index))
+    row = {"eval/return_mean": float(returns.mean()), "eval/return_std": float(returns.std())}
+    self.last = _candidate(state, chunk_index + 1, self.chunk_steps, row)
+    self.best = better(self.best, self.last)
+    return row
 
 
 def _candidate(state, chunk: int, chunk_steps: int, row: dict) -> dict:
