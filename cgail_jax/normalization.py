@@ -18,7 +18,9 @@ class RunningStats:
 
   @classmethod
   def create(cls, size: int) -> "RunningStats":
-    return cls(jnp.zeros(size), jnp.ones(size), jnp.asarray(1e-4))
+    # float32, not weakly typed: a chunk hands its state back strongly typed (scan_steps),
+    # and a state that went in otherwise would compile the program again
+    return cls(jnp.zeros(size), jnp.ones(size), jnp.asarray(1e-4, jnp.float32))
 
   def update(self, batch) -> "RunningStats":
     """Merges a batch float32 [..., D] into the statistics (Chan et al. 1979)."""

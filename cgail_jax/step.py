@@ -32,7 +32,11 @@ def scan_steps(step_fn, num_steps: int):
   def chunk(hparams, state, key):
     def body(carry, step_key):
       return step_fn(hparams, carry, step_key)
-    return jax.lax.scan(body, state, jax.random.split(key, num_steps))
+    out, metrics = jax.lax.scan(body, state, jax.random.split(key, num_steps))
+    # Strongly typed, as the state came in: brax's tasks step to weakly typed floats (done,
+    # reward_healthy, ...), and a chunk fed them would compile the whole program again.
+    out = jax.tree.map(lambda x: x.astype(x.dtype) if jax.typeof(x).weak_type else x, out)
+    return out, metrics
 
   return chunk
 

@@ -209,3 +209,17 @@ def test_a_chunk_hands_the_state_back_laid_out_and_typed_as_it_took_it():
   assert chunk._cache_size() == 1
   chunk(sweep.hparams, state, keys, sweep.expert_data)
   assert chunk._cache_size() == 1  # the second chunk ran the first one's program
+
+
+def test_a_chunk_hands_back_strong_types_where_its_step_makes_weak_ones():
+  # brax's tasks step to weakly typed floats (done); handed on, the next chunk compiles again
+  import jax
+  import jax.numpy as jnp
+  from cgail_jax.step import scan_steps
+  step = lambda h, s, k: ({"done": jnp.where(s["done"] > h, 0.0, 1.0), "n": s["n"] + 1}, {})
+  chunk = jax.jit(scan_steps(step, 2))
+  state = {"done": jnp.zeros(3), "n": jnp.zeros((), jnp.int32)}
+  out, _ = chunk(0.5, state, jax.random.PRNGKey(0))
+  assert jax.tree.map(jax.typeof, out) == jax.tree.map(jax.typeof, state)
+  chunk(0.5, out, jax.random.PRNGKey(1))
+  assert chunk._cache_size() == 1
