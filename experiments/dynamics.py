@@ -20,12 +20,11 @@ import sys
 import jax
 import jax.numpy as jnp
 import numpy as np
-import tyro
-
 
 from cgail_jax import dynamics as dy
 from cgail_jax import dynamics_trajectories as trajectories
 from cgail_jax import dynamics_plots as plots
+from cgail_jax.host import compile_cache
 
 OUTPUTS = ("phase_gail.png", "phase_d_controlled.png", "phase_controlled.png",
            "distance_to_goal.png", "stability_map.png")
@@ -39,6 +38,7 @@ class Config:
   """Directory the PNGs are written to (created if missing)."""
   force: bool = False
   """Overwrite PNGs already in --out."""
+  compile_cache: compile_cache.Flag = True
   c: float = 1.0
   """p(s), the state's probability; scales every term but the controllers'."""
   E: float = 0.5
@@ -174,4 +174,4 @@ if __name__ == "__main__":
   # Imported here, not at the top: cli pulls in the MJX tasks, which main does not need.
   from cgail_jax.host import cli
 
-  sys.exit(cli.guarded(lambda: main(tyro.cli(Config))))
+  sys.exit(cli.guarded(lambda: main(cli.parse(Config))))

@@ -11,13 +11,10 @@ experiments/paper/generator_report.py says what is measured.
 import shlex
 import sys
 
-
-import tyro
-
 from cgail_jax.host import cli
 from paper import generator_report
 
 if __name__ == "__main__":
   command = shlex.join(["python", *sys.argv])
   sys.exit(cli.guarded(lambda: generator_report.compare(
-      tyro.cli(generator_report.Args, description=__doc__), command)))
+      cli.parse(generator_report.Args, __doc__), command)))

@@ -14,12 +14,10 @@ from pathlib import Path
 
 import jax
 import numpy as np
-import tyro
-
 
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, experts
-from cgail_jax.host import cli
+from cgail_jax.host import cli, compile_cache
 
 
 @dataclasses.dataclass
@@ -47,6 +45,7 @@ class Args:
   seed: int = 0
   force: bool = False
   """Replace existing demo files."""
+  compile_cache: compile_cache.Flag = True
 
 
 def episodes_from_rollout(out: dict) -> demos.Trajectories:
@@ -142,4 +141,4 @@ def main(args: Args) -> None:
 
 
 if __name__ == "__main__":
-  sys.exit(cli.guarded(lambda: main(tyro.cli(Args))))
+  sys.exit(cli.guarded(lambda: main(cli.parse(Args))))

@@ -19,12 +19,11 @@ from pathlib import Path
 from typing import Annotated
 
 import jax
-import tyro
 
 from cgail_jax import checkpoint, envs, render
 from cgail_jax.data import experts
 from cgail_jax.envs import solver as solver_lib
-from cgail_jax.host import cli, rundir
+from cgail_jax.host import cli, compile_cache, rundir
 from cgail_jax.host.config import DEFAULT_IN_DOC
 
 ALGO_NAMES = {"cgail": "C-GAIL", "gail": "GAIL", "airl": "AIRL", "bc": "BC", "dagger": "DAgger"}
@@ -60,6 +59,7 @@ class Config:
   """OpenGL backend, egl or osmesa (default: MUJOCO_GL, else EGL on a GPU, OSMesa on a CPU)."""
   mp4: bool = True
   """Also write rollout.mp4 (needs imageio-ffmpeg)."""
+  compile_cache: compile_cache.Flag = True
 
 
 def main(cfg: Config) -> None:
@@ -128,4 +128,4 @@ def guarded(cfg: Config) -> int:
 
 
 if __name__ == "__main__":
-  sys.exit(guarded(tyro.cli(Config, description=__doc__)))
+  sys.exit(guarded(cli.parse(Config, __doc__)))

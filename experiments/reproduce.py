@@ -13,13 +13,10 @@ experiments/paper/programs.py says where the defaults come from, paper/reproduce
 import shlex
 import sys
 
-
-import tyro
-
 from cgail_jax.host import cli
 from paper import reproduce
 
 if __name__ == "__main__":
   command = shlex.join(["python", *sys.argv])
   sys.exit(cli.guarded(lambda: reproduce.reproduce(
-      tyro.cli(reproduce.Args, description=__doc__), command)))
+      cli.parse(reproduce.Args, __doc__), command)))

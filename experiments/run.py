@@ -11,11 +11,8 @@
 
 import sys
 
-
-import tyro
-
 from cgail_jax.host import cli, runner
 from cgail_jax.host.config import RunConfig
 
 if __name__ == "__main__":
-  sys.exit(cli.guarded(lambda: runner.run(tyro.cli(RunConfig, description=__doc__))))
+  sys.exit(cli.guarded(lambda: runner.run(cli.parse(RunConfig, __doc__))))

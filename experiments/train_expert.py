@@ -9,10 +9,8 @@
 
 import sys
 
-import tyro
-
 from cgail_jax.host import cli
 from cgail_jax.host.expert_run import Args, build, main  # noqa: F401 (the script's API)
 
 if __name__ == "__main__":
-  sys.exit(cli.guarded(lambda: main(tyro.cli(Args, description=__doc__))))
+  sys.exit(cli.guarded(lambda: main(cli.parse(Args, __doc__))))

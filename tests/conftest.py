@@ -25,6 +25,9 @@ if "CGAIL_TEST_XLA_CACHE" not in os.environ:
   os.environ["CGAIL_TEST_XLA_CACHE"] = tempfile.mkdtemp(prefix="cgail-jax-test-xla-")
   atexit.register(shutil.rmtree, os.environ["CGAIL_TEST_XLA_CACHE"], ignore_errors=True)
 os.environ["JAX_COMPILATION_CACHE_DIR"] = os.environ["CGAIL_TEST_XLA_CACHE"]
+# The scripts' own cache (compile_cache.py, on by default) goes there too, never to the
+# user's ~/.cache.
+os.environ["CGAIL_JAX_CACHE_DIR"] = os.environ["CGAIL_TEST_XLA_CACHE"]
 os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.5"
 os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent

@@ -11,7 +11,7 @@ import orbax.checkpoint as ocp
 import pytest
 from PIL import Image
 
-from cgail_jax.host import cli, build, curves, records, runner, rundir
+from cgail_jax.host import cli, build, compile_cache, curves, records, runner, rundir
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import resolve
 
@@ -223,3 +223,39 @@ def test_a_chunk_hands_back_strong_types_where_its_step_makes_weak_ones():
   assert jax.tree.map(jax.typeof, out) == jax.tree.map(jax.typeof, state)
   chunk(0.5, out, jax.random.PRNGKey(1))
   assert chunk._cache_size() == 1
+
+
+CACHE_OPTIONS = ("jax_compilation_cache_dir", "jax_enable_compilation_cache",
+                 "jax_persistent_cache_min_compile_time_secs",
+                 "jax_persistent_cache_min_entry_size_bytes")
+
+
+@pytest.fixture
+def jax_cache_options():
+  """The session's cache settings (conftest's), put back after a test that changes them."""
+  import jax
+  from jax.experimental.compilation_cache import compilation_cache
+  saved = {name: getattr(jax.config, name) for name in CACHE_OPTIONS}
+  yield
+  for name, value in saved.items():
+    jax.config.update(name, value)
+  compilation_cache.reset_cache()
+
+
+def test_compiled_programs_go_to_the_cache_folder_unless_turned_off(tmp_path, monkeypatch,
+                                                                    jax_cache_options):
+  import jax
+  monkeypatch.delenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", raising=False)
+  monkeypatch.setattr(compile_cache, "MIN_COMPILE_SECONDS", 0.0)  # CPU-sized programs too
+  monkeypatch.setenv(compile_cache.ENV_DIR, str(tmp_path / "on"))
+  cfg = cli.parse(RunConfig, args=["--env", "pointmass", "--algo", "bc", "--total-steps", "20",
+                                   "--chunks", "1", "--eval-episodes", "2", "--out",
+                                   str(tmp_path / "run")])
+  runner.run(cfg)
+  assert any((tmp_path / "on").glob("jit_*"))
+  # off: a program compiled afresh (a new function) is written to neither folder
+  written = set((tmp_path / "on").iterdir())
+  monkeypatch.setenv(compile_cache.ENV_DIR, str(tmp_path / "off"))
+  cli.parse(RunConfig, args=["--no-compile-cache"])
+  jax.jit(lambda x: x * 3 + 1)(np.arange(5.0)).block_until_ready()
+  assert set((tmp_path / "on").iterdir()) == written and not (tmp_path / "off").exists()

@@ -1,4 +1,5 @@
-"""What the command-line scripts share: user errors as one line and exit code 2."""
+"""What the command-line scripts share: their flags parsed (with JAX's compilation cache set
+as they say), user errors as one line and exit code 2."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import sys
 from typing import Callable
 
 from cgail_jax import checkpoint, envs
-from cgail_jax.host import interrupts, rundir
+from cgail_jax.host import compile_cache, interrupts, rundir
 # The scripts' name for it; it lives below the host, where the data layer records it too.
 from cgail_jax.provenance import git_commit  # noqa: F401
 
@@ -15,6 +16,16 @@ USER_ERRORS = (envs.UnknownTaskError, rundir.RunError, checkpoint.CheckpointErro
                FileExistsError, FileNotFoundError, ValueError)
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
+
+
+def parse(cls: type, description: str | None = None, args: list[str] | None = None):
+  """``tyro.cli(cls)`` of a script's flags (``args``: default the command line), then JAX's
+  persistent compilation cache on or off as its ``compile_cache`` flag says
+  (``compile_cache.configure``), before anything compiles."""
+  import tyro
+  parsed = tyro.cli(cls, description=description, args=args)
+  compile_cache.configure(getattr(parsed, "compile_cache", True))
+  return parsed
 
 
 def guarded(main: Callable[[], object]) -> int:

@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 import tyro
 
 from cgail_jax import recipes
+from cgail_jax.host import compile_cache
 
 ALGOS = ("gail", "cgail", "airl", "bc", "dagger")
 # A field whose docstring says its default: without this tyro adds "(default: None)" to it.
@@ -146,6 +147,7 @@ class RunConfig:
   --resume continues."""
   force: bool = False
   """Replace an existing --out directory."""
+  compile_cache: compile_cache.Flag = True
 
   def ks(self) -> list[float]:
     values = _numbers("k", self.k if self.k is not None else recipes.DEFAULT_K.get(self.algo, "0"))

@@ -20,7 +20,7 @@ import numpy as np
 from cgail_jax import envs, evaluation, recipes
 from cgail_jax.envs import nonfinite
 from cgail_jax.data import experts
-from cgail_jax.host import cli, interrupts, loop, records, rundir, runner
+from cgail_jax.host import cli, compile_cache, interrupts, loop, records, rundir, runner
 from cgail_jax.host.config import DEFAULT_IN_DOC
 from cgail_jax.host.settings import announce_recipe_from, check_num_envs
 from cgail_jax.ppo import PPO, PPOConfig
@@ -86,6 +86,7 @@ class Args:
   --resume continues."""
   force: bool = False
   """Replace an existing --out run directory or --save-expert directory."""
+  compile_cache: compile_cache.Flag = True
   keep: str = "best"
   """Which policy becomes the expert: best (the chunk with the highest evaluation return
   among the chunks this invocation ran; re-evaluated with fresh episodes for expert.json) or

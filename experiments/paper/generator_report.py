@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from cgail_jax import checkpoint, envs
-from cgail_jax.host import cli, runner
+from cgail_jax.host import cli, compile_cache, runner
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import run_label
 from paper.report import last_part, oscillation  # the measure Table 1's report uses
@@ -58,6 +58,7 @@ class Args:
   runs_dir: Path = Path("runs/generator_control")
   force: bool = False
   """Replace existing results for the task and its run directory."""
+  compile_cache: compile_cache.Flag = True
   max_seconds: float | None = None
 
 

@@ -45,6 +45,7 @@ from typing import NamedTuple
 
 from cgail_jax import envs, recipes
 from cgail_jax.data import experts
+from cgail_jax.host import compile_cache
 from cgail_jax.host.config import RunConfig
 
 METHODS = ("cgail", "gail", "airl", "bc", "dagger", "gail_warm", "cgail_warm")
@@ -112,6 +113,7 @@ class Args:
   force: bool = False
   """Replace an existing <results>/<env>/ (all of it, whatever --methods) and run dirs (with
   --collect: the tree only)."""
+  compile_cache: compile_cache.Flag = True
   collect: bool = False
   """Train nothing: write <results>/<env>/ from the run directories already under --runs-dir
   (e.g. after experiments/run.py --resume continued them), one per --methods program."""
