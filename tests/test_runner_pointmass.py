@@ -2,6 +2,7 @@
 start (--init-from-bc) starts GAIL at the expert's level, and the commit recorded is the
 one the run started with."""
 
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -11,7 +12,7 @@ import orbax.checkpoint as ocp
 import pytest
 from PIL import Image
 
-from cgail_jax.host import cli, build, compile_cache, curves, records, runner, rundir
+from cgail_jax.host import cli, build, compile_cache, curves, loop, records, runner, rundir
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import resolve
 
@@ -56,6 +57,24 @@ def test_interrupted_and_resumed_run_equals_uninterrupted(two_chunks):
   ra = json.loads((straight / "eval.json").read_text())["runs"]
   rb = json.loads((broken / "eval.json").read_text())["runs"]
   assert [r["return_mean"] for r in ra] == [r["return_mean"] for r in rb]
+  with open(broken / "metrics.csv", newline="") as f:
+    setup = [row[loop.SETUP] for row in csv.DictReader(f)]
+  assert setup[0] and setup[1]  # each session's first row: its own set-up
+
+
+def test_metrics_split_each_chunks_time_into_training_and_evaluation(two_chunks):
+  straight = two_chunks[0]
+  with open(straight / "metrics.csv", newline="") as f:
+    table = list(csv.DictReader(f))
+  assert list(table[0])[-5:] == ["time/wall_s", loop.SETUP, loop.COMPILE, loop.TRAIN, loop.EVAL]
+  assert float(table[0][loop.SETUP]) > 0 and table[1][loop.SETUP] == ""  # once a session
+  wall = [float(r["time/wall_s"]) for r in table]
+  for row, chunk_wall in zip(table, np.diff([0.0, *wall])):
+    train, evaluation, compiling = (float(row[c]) for c in (loop.TRAIN, loop.EVAL, loop.COMPILE))
+    assert min(train, evaluation, compiling) >= 0
+    assert train + evaluation <= chunk_wall + 2e-3  # rounded to ms
+  # the first chunk compiles the chunk and evaluation programs; the second, nothing again
+  assert float(table[0][loop.COMPILE]) > 0 and float(table[1][loop.COMPILE]) < 0.05
 
 
 def test_curves_are_redrawn_after_every_chunk_when_the_interval_is_zero(two_chunks):

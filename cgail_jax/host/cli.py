@@ -4,7 +4,9 @@ as they say), user errors as one line and exit code 2."""
 from __future__ import annotations
 
 import datetime
+import os
 import sys
+import time
 from typing import Callable
 
 from cgail_jax import checkpoint, envs
@@ -54,6 +56,29 @@ def guarded(main: Callable[[], object]) -> int:
     print(f"error: {message}", file=sys.stderr)
     return EXIT_USAGE
   return 0
+
+
+def _process_start() -> float | None:
+  """When this process started, on ``time.time()``'s clock (Linux's /proc; else None)."""
+  try:
+    with open("/proc/self/stat") as f:
+      started = int(f.read().rsplit(")", 1)[1].split()[19])  # field 22: clock ticks after boot
+    age = time.clock_gettime(time.CLOCK_BOOTTIME) - started / os.sysconf("SC_CLK_TCK")
+    return time.time() - age
+  except (OSError, ValueError, IndexError, AttributeError):
+    return None
+
+
+_unclaimed_start = [_process_start()]  # the process's start, until a run claims it
+
+
+def setup_start(began: float) -> float:
+  """When a run's set-up began, which metrics.csv's ``time/setup_s`` counts from: the
+  process's start for the first run of the process to reach its loop (the interpreter and
+  imports included), ``began`` (the run's own start) for any later one (reproduce.py's
+  next program) or where the process's start is unknown."""
+  start = _unclaimed_start.pop() if _unclaimed_start else None
+  return began if start is None else start
 
 
 def os_error_message(e: OSError) -> str:

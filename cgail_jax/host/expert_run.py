@@ -211,7 +211,8 @@ def main(args: Args) -> None:
         run, chunk_fn, state, key, resume_command, num_chunks=args.chunks,
         env_steps_per_chunk=chunk_steps, evaluate=evaluate,
         max_seconds=args.max_seconds, started=began, desc=f"expert {args.env}",
-        postfix_key="eval/return_mean", task=args.env, reserve=lambda: eval_time.seconds)
+        postfix_key="eval/return_mean", task=args.env, reserve=lambda: eval_time.seconds,
+        setup_from=cli.setup_start(began))
   except rundir.TrainingDiverged as e:
     if evaluate.last is None:
       raise

@@ -17,6 +17,8 @@ from cgail_jax.host import curves, interrupts, rundir, sharding
 
 # chunk_fn(state, key) -> (state, key, metrics): jitted, one lax.scan of training steps.
 ChunkFn = Callable[[Any, Any], tuple[Any, Any, dict]]
+# metrics.csv's time split, after time/wall_s (train_loop's docstring says what each holds).
+SETUP, COMPILE, TRAIN, EVAL = "time/setup_s", "time/compile_s", "time/train_s", "time/eval_s"
 
 
 def evaluation_chunks(num_chunks: int, points: int | None) -> frozenset[int]:
@@ -33,7 +35,7 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
                max_seconds: float | None = None, desc: str = "train",
                postfix_key: str | None = None, resume_command: Sequence[str] = (),
                started: float | None = None, task: str | None = None,
-               reserve: Callable[[], float] | None = None):
+               reserve: Callable[[], float] | None = None, setup_from: float | None = None):
   """Runs chunks ``start_chunk .. num_chunks - 1`` and returns (state, key, chunks_done).
 
   After each chunk: non-finite metrics stop the run (``TrainingDiverged``, naming the
@@ -54,6 +56,14 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   metrics.csv, ``rundir.cumulative_wall``) when ``start_chunk`` > 0, so the column is the
   run's whole training time; ``max_seconds`` is this session's budget, counted from
   ``started`` (a ``time.time()``; default: this call), so a caller can count its own set-up.
+
+  The time split, seconds, beside it: ``time/setup_s`` on the session's first row, from
+  ``setup_from`` (a ``time.time()``; default: this call) to that chunk's dispatch;
+  ``time/train_s``, the chunk from its dispatch until its metrics reach the host (its
+  compilation on the first row); ``time/eval_s``, ``evaluate``'s call (about 0 after a chunk
+  it leaves out); ``time/compile_s``, JAX's compiling (tracing, lowering, XLA) in that chunk
+  and its evaluation: the session's compile on its first row, above 0 after that only where
+  a program compiles again.
 
   SIGINT or SIGTERM (``interrupts``) stops it after the chunk that runs is saved; the
   caller writes what it writes at the end, then ``interrupts.raise_if_requested``. An
@@ -81,16 +91,24 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   try:
     with interrupts.stopping_between_chunks(), CompileClock() as compiling:
       for chunk in range(start_chunk, num_chunks):
-        chunk_start = time.time()
+        chunk_start, compiled_before = time.time(), compiling.seconds
         new_state, new_key, metrics = chunk_fn(state, key)
         env_steps = (chunk + 1) * env_steps_per_chunk
         metrics = sharding.to_host(metrics)
+        trained = time.time()
         rundir.check_finite(metrics, f"chunk {chunk + 1} (env step {env_steps})")
         state, key = new_state, new_key
         row = summarize(metrics)
+        evaluating = time.time()
         if evaluate is not None:
           row.update(evaluate(state, chunk))
+        evaluated = time.time()
         row["time/wall_s"] = wall_offset + time.time() - start
+        if chunk == start_chunk:
+          row[SETUP] = round(chunk_start - (start if setup_from is None else setup_from), 3)
+        row.update({COMPILE: round(compiling.seconds - compiled_before, 3),
+                    TRAIN: round(trained - chunk_start, 3),
+                    EVAL: round(evaluated - evaluating, 3)})
         logger.log(env_steps, row)
         if time.time() - drawn_at >= curves.EVERY_S:
           curves.update(run.path)  # curves.png, redrawn from metrics.csv

@@ -3,7 +3,7 @@
 Layout of a run directory::
 
     config.json          what was asked for (the exact, typed config)
-    metrics.csv          one row per chunk
+    metrics.csv          one row per chunk (its time/ columns: loop.train_loop's docstring)
     tb/                  TensorBoard scalars, grouped by the metric's prefix
     checkpoints/chunk_N  the full training state after chunk N (the last two kept)
     eval.json            the final evaluation

@@ -302,7 +302,8 @@ def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: flo
       env_steps_per_chunk=steps_per_chunk, evaluate=evaluate, max_seconds=cfg.max_seconds,
       started=began, desc=f"{cfg.algo} {cfg.env}", postfix_key="eval/normalized_score",
       summarize=lambda m: rundir.host_scalars_per_run(m, labels, PER_RUN_METRICS),
-      task=cfg.env, reserve=lambda: evaluate.clock.seconds if after_loop else 0.0)
+      task=cfg.env, reserve=lambda: evaluate.clock.seconds if after_loop else 0.0,
+      setup_from=cli.setup_start(began))
   if evaluate.seen is not None and evaluate.seen not in evaluate.at:
     # stopped early after a chunk --eval-points left out: evaluate it, fill its row
     rundir.fill_last_row(run_dir.path, evaluate(state, evaluate.seen, always=True))
