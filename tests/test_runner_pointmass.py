@@ -264,8 +264,7 @@ def jax_cache_options():
 def test_compiled_programs_go_to_the_cache_folder_unless_turned_off(tmp_path, monkeypatch,
                                                                     jax_cache_options):
   import jax
-  monkeypatch.delenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", raising=False)
-  monkeypatch.setattr(compile_cache, "MIN_COMPILE_SECONDS", 0.0)  # CPU-sized programs too
+  monkeypatch.delenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", raising=False)  # conftest's
   monkeypatch.setenv(compile_cache.ENV_DIR, str(tmp_path / "on"))
   cfg = cli.parse(RunConfig, args=["--env", "pointmass", "--algo", "bc", "--total-steps", "20",
                                    "--chunks", "1", "--eval-episodes", "2", "--out",

@@ -17,9 +17,10 @@ from typing import Annotated
 import tyro
 
 ENV_DIR = "CGAIL_JAX_CACHE_DIR"
-# jax skips programs compiled in under a second by default, which leaves out the evaluation
-# and set-up programs of small runs; each write costs a file of tens of kB.
-MIN_COMPILE_SECONDS = 0.2
+# Every program, not jax's default of those compiled in a second or more: the set-up's small
+# ones (the env's model copies, the demos' statistics, keys) are dozens of compiles, each
+# slower on a GPU than a read. Hopper's smoke run on the CPU: 73 files, 2.6 MB.
+MIN_COMPILE_SECONDS = 0.0
 MIN_ENTRY_BYTES = -1  # jax: no size floor, and none of its own chosen later
 
 HELP = ("JAX's persistent compilation cache: compiled programs are kept in "
