@@ -24,8 +24,8 @@ MIN_COMPILE_SECONDS = 0.0
 MIN_ENTRY_BYTES = -1  # jax: no size floor, and none of its own chosen later
 
 HELP = ("JAX's persistent compilation cache: compiled programs are kept in "
-        f"${ENV_DIR} (default $XDG_CACHE_HOME/cgail_jax/jax or ~/.cache/cgail_jax/jax), "
-        "so running the same command again loads them instead of compiling; "
+        f"${ENV_DIR}, else $XDG_CACHE_HOME/cgail_jax/jax or ~/.cache/cgail_jax/jax, so "
+        "running the same command again loads them instead of compiling; "
         "--no-compile-cache turns it off (docs/usage.md).")
 # The flag of every script that compiles; ``cli.parse`` reads it.
 Flag = Annotated[bool, tyro.conf.arg(help=HELP)]
