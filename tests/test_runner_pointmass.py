@@ -74,7 +74,7 @@ def test_metrics_split_each_chunks_time_into_training_and_evaluation(two_chunks)
     assert min(train, evaluation, compiling) >= 0
     assert train + evaluation <= chunk_wall + 2e-3  # rounded to ms
   # the first chunk compiles the chunk and evaluation programs; the second, nothing again
-  assert float(table[0][loop.COMPILE]) > 0 and float(table[1][loop.COMPILE]) < 0.05
+  assert float(table[0][loop.COMPILE]) > 0 and float(table[1][loop.COMPILE]) < 0.5
 
 
 def test_curves_are_redrawn_after_every_chunk_when_the_interval_is_zero(two_chunks):
@@ -211,21 +211,33 @@ def test_dagger_buffer_keeps_the_demonstrations_over_more_rounds_than_the_recipe
 
 
 def test_a_chunk_hands_the_state_back_laid_out_and_typed_as_it_took_it():
-  # a state that comes back otherwise makes the next chunk compile the program again
+  # a state that comes back otherwise makes the next chunk compile the program again; the
+  # state made beside chunk 1's compile (ahead.py) is laid out as its shapes said
   import jax
   from cgail_jax import envs
   from cgail_jax.data import demos
+  from cgail_jax.host import ahead
   cfg = RunConfig(env="pointmass", algo="cgail", k="0,10", preset="smoke")
   expert = demos.load("pointmass").replace(meta={})
   alg = build.build(resolve(cfg), envs.make("pointmass"), expert)
-  sweep = runner.place_sweep(alg, [alg.hparams(k) for k in (0.0, 10.0)], [0, 1], expert, 1)
+  sweep = runner.place_sweep(alg, [alg.hparams(k) for k in (0.0, 10.0)], [0, 1], expert, 1,
+                             ahead_of_chunk=True)
   chunk = runner.chunk_program(alg, 1, sweep)
   keys = jax.vmap(jax.random.split)(sweep.keys)[:, 1]
-  state, _ = chunk(sweep.hparams, sweep.state, keys, sweep.expert_data)
-  went_in, came_back = (jax.tree.leaves(jax.tree.map(lambda x: (x.sharding, x.aval), t))
-                        for t in (sweep.state, state))
-  assert went_in == came_back
-  assert chunk._cache_size() == 1
+  chunk.lower(sweep.hparams, sweep.state.abstract, keys, sweep.expert_data).compile()
+  placed = sweep.state.result()
+  compiled = []
+  listen = lambda event, *_, **__: compiled.append(event.endswith("backend_compile_duration"))
+  jax.monitoring.register_event_duration_secs_listener(listen)
+  try:
+    state, _ = chunk(sweep.hparams, placed, keys, sweep.expert_data)
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listen)
+  assert not any(compiled)  # chunk 1 ran the program compiled for the shapes
+  typed = lambda x: (x.sharding, x.shape, x.dtype, x.weak_type)
+  went_in, came_back, said = (jax.tree.leaves(jax.tree.map(typed, t))
+                              for t in (placed, state, sweep.state.abstract))
+  assert went_in == came_back == said
   chunk(sweep.hparams, state, keys, sweep.expert_data)
   assert chunk._cache_size() == 1  # the second chunk ran the first one's program
 

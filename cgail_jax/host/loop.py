@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import math
 import sys
+import threading
 import time
 from typing import Any, Callable, Sequence
 
@@ -200,13 +201,15 @@ COMPILE_EVENTS = ("/jax/core/compile/jaxpr_trace_duration",
 
 
 class CompileClock(contextlib.AbstractContextManager):
-  """Seconds JAX spent compiling while the block ran (``jax.monitoring`` events)."""
+  """Seconds JAX spent compiling while the block ran (``jax.monitoring`` events), in the
+  thread that entered it: one compiling beside it (``ahead.py``) costs this one nothing."""
 
   def __init__(self):
     self.seconds = 0.0
+    self._thread = threading.get_ident()
 
   def _listen(self, event: str, duration: float, **kwargs) -> None:
-    if event in COMPILE_EVENTS:
+    if event in COMPILE_EVENTS and threading.get_ident() == self._thread:
       self.seconds += duration
 
   def __enter__(self):

@@ -8,9 +8,9 @@ evaluates, and its traced hyper-parameters for a given k and alpha. The runner s
 hyper-parameter set and one key per run (k x alpha x seeds), lays them over the devices
 (``sharding``) and ``jax.vmap``s init, the chunk of steps (``step.make_chunk``) and the
 evaluation over them, so the whole grid is one XLA program, which ``loop.train_loop``
-calls chunk by chunk; run (k_i, seed_j) is the same computation as the solo run with that
-k and seed. alpha (the generator's controller, ``generator_control``) joins the grid only
-when some value is not 0.
+calls chunk by chunk (a new run's init beside chunk 1's compile, ``ahead``); run (k_i,
+seed_j) is the same computation as the solo run with that k and seed. alpha (the
+generator's controller, ``generator_control``) joins the grid only when some value is not 0.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ import numpy as np
 from cgail_jax import envs, evaluation
 from cgail_jax.data import demos, scores
 from cgail_jax.envs import nonfinite
-from cgail_jax.host import cli, interrupts, loop, records, rundir, sharding
+from cgail_jax.host import ahead, cli, interrupts, loop, records, rundir, sharding
 from cgail_jax.host.build import Algorithm, build, check_demos
 from cgail_jax import generator_control as gc
 from cgail_jax.host.config import RunConfig
@@ -88,7 +88,7 @@ class Sweep:
   hparams: Any
   keys: Any
   expert_data: Any
-  state: Any
+  state: Any  # or an ``ahead.Pending`` one
 
 
 def chunk_program(alg: Algorithm, iterations: int, placed: "Sweep | None" = None):
@@ -96,8 +96,7 @@ def chunk_program(alg: Algorithm, iterations: int, placed: "Sweep | None" = None
   (hparams, state, keys [runs], expert) -> (state, metrics [runs, iterations]); the state
   comes back laid out as ``placed`` laid it (else XLA may choose another, and the next chunk
   compile again)."""
-  layout = None if placed is None else (
-      jax.tree.map(lambda x: x.sharding, placed.state), placed.per_run)
+  layout = None if placed is None else (ahead.layout(placed.state), placed.per_run)
   return make_chunk(alg.step, iterations, out_shardings=layout)
 
 
@@ -111,10 +110,11 @@ def eval_program(alg: Algorithm, env, episodes: int,
 
 
 def place_sweep(alg: Algorithm, hparams: list, seeds: list[int], expert_data,
-                num_devices: int) -> Sweep:
+                num_devices: int, ahead_of_chunk: bool = False) -> Sweep:
   """R runs (their hparams and seeds) initialised and laid out over ``num_devices``
   devices (``sharding.py``): R is padded to a multiple of them with copies of the last run,
-  every per-run leaf is split along the runs, the expert data is replicated."""
+  every per-run leaf is split along the runs, the expert data is replicated.
+  ``ahead_of_chunk``: the state an ``ahead.Pending``, made while chunk 1 compiles."""
   mesh = sharding.make_mesh(num_devices)
   padded = sharding.padded_runs(len(hparams), mesh.size)
   per_run = sharding.over_runs(mesh) if padded > 1 else sharding.replicated(mesh)
@@ -124,8 +124,14 @@ def place_sweep(alg: Algorithm, hparams: list, seeds: list[int], expert_data,
   init_keys = sharding.put(stack([k[0] for k in split]), per_run)
   keys = sharding.put(stack([k[1] for k in split]), per_run)
   expert_data = sharding.put(expert_data, sharding.replicated(mesh))
-  state = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))(init_keys, expert_data)
-  state = sharding.place_state(state, mesh, padded)
+  init = jax.jit(jax.vmap(alg.init, in_axes=(0, None)))
+  make = lambda: sharding.place_state(init(init_keys, expert_data), mesh, padded)
+  if ahead_of_chunk:
+    shapes = jax.eval_shape(init, init_keys, expert_data)
+    state = ahead.Pending(make, ahead.abstract(
+        shapes, sharding.state_layout(shapes, mesh, padded)))
+  else:
+    state = make()
   return Sweep(mesh, padded, per_run, stacked, keys, expert_data, state)
 
 
@@ -272,26 +278,36 @@ def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: flo
         s, made_by=made_by, iterations_per_chunk=iters, devices=num_devices), force=cfg.force)
   resume_command = announce(run_dir, RUN_SCRIPT)
 
+  # the state made while chunk 1 compiles (ahead.py): not a resumed run's, nor on many hosts
   sweep = place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],
-                      [seed for _, _, seed in pairs], expert_data, num_devices)
+                      [seed for _, _, seed in pairs], expert_data, num_devices,
+                      ahead_of_chunk=resume is None and jax.process_count() == 1)
   hparams, state, keys, expert_data = sweep.hparams, sweep.state, sweep.keys, sweep.expert_data
 
   chunk = chunk_program(alg, iters, sweep)
 
   def chunk_fn(state, keys):
     split = jax.vmap(jax.random.split)(keys)
+    if isinstance(state, ahead.Pending):  # chunk 1: compiled while the state is made
+      chunk.lower(hparams, state.abstract, split[:, 1], expert_data).compile()
+      state = state.result()
     state, metrics = chunk(hparams, state, split[:, 1], expert_data)
     return state, split[:, 0], jax.tree.map(lambda x: x[:len(pairs)], metrics)
 
-  evaluate = Evaluations(eval_program(alg, raw_env, cfg.eval_episodes, spec.episode_length),
-                         meta, labels, loop.evaluation_chunks(cfg.chunks, cfg.eval_points))
+  program = eval_program(alg, raw_env, cfg.eval_episodes, spec.episode_length)
+  if isinstance(state, ahead.Pending):  # compiled beside chunk 1 too
+    program = state.then_compile(program, state.abstract, jax.random.PRNGKey(0))
+  evaluate = Evaluations(program, meta, labels,
+                         loop.evaluation_chunks(cfg.chunks, cfg.eval_points))
   if resume is None and s.adversarial and s.imitation.init_from_bc:
+    state = ahead.resolved(state)
     warm_start_record(run_dir, *evaluate.score(state, START_KEY)[1:3], labels,
                       cfg.eval_episodes)
   # Stopped early after a chunk --eval-points leaves out, a run is evaluated after the loop,
   # which then keeps that evaluation's time free (timed now, if nothing has timed one).
   after_loop = len(evaluate.at) < cfg.chunks
   if cfg.max_seconds is not None and after_loop and not evaluate.clock.seconds:
+    state = ahead.resolved(state)
     evaluate.score(state, START_KEY)
 
   started = time.time()

@@ -129,18 +129,23 @@ def put(tree, sharding: NamedSharding):
 
 
 def place_state(state, mesh: Mesh, num_runs: int):
-  """Lays a vmapped training state out over ``mesh``.
+  """Lays a vmapped training state out over ``mesh`` (``state_layout``)."""
+  return jax.device_put(state, state_layout(state, mesh, num_runs))
+
+
+def state_layout(state, mesh: Mesh, num_runs: int):
+  """The sharding of each leaf of a vmapped training state (arrays or their shapes).
 
   Many runs: every leaf split along its run axis. One run: leaves under an ``env_state``
   field split along the environment axis (axis 1), everything else replicated.
   """
   if num_runs > 1 or mesh.size == 1:
-    return put(state, over_runs(mesh))
+    return jax.tree.map(lambda _: over_runs(mesh), state)
 
   def place(path, leaf):
     in_env = any(getattr(k, "name", None) == "env_state" for k in path)
     if in_env and np.ndim(leaf) >= 2 and leaf.shape[1] % mesh.size == 0:
-      return jax.device_put(leaf, over_envs(mesh))
-    return jax.device_put(leaf, replicated(mesh))
+      return over_envs(mesh)
+    return replicated(mesh)
 
   return jax.tree_util.tree_map_with_path(place, state)
