@@ -2,6 +2,7 @@
 start (--init-from-bc) starts GAIL at the expert's level, and the commit recorded is the
 one the run started with."""
 
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -11,7 +12,7 @@ import orbax.checkpoint as ocp
 import pytest
 from PIL import Image
 
-from cgail_jax.host import cli, build, curves, records, runner, rundir
+from cgail_jax.host import cli, build, compile_cache, curves, loop, records, runner, rundir
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import resolve
 
@@ -56,6 +57,24 @@ def test_interrupted_and_resumed_run_equals_uninterrupted(two_chunks):
   ra = json.loads((straight / "eval.json").read_text())["runs"]
   rb = json.loads((broken / "eval.json").read_text())["runs"]
   assert [r["return_mean"] for r in ra] == [r["return_mean"] for r in rb]
+  with open(broken / "metrics.csv", newline="") as f:
+    setup = [row[loop.SETUP] for row in csv.DictReader(f)]
+  assert setup[0] and setup[1]  # each session's first row: its own set-up
+
+
+def test_metrics_split_each_chunks_time_into_training_and_evaluation(two_chunks):
+  straight = two_chunks[0]
+  with open(straight / "metrics.csv", newline="") as f:
+    table = list(csv.DictReader(f))
+  assert list(table[0])[-5:] == ["time/wall_s", loop.SETUP, loop.COMPILE, loop.TRAIN, loop.EVAL]
+  assert float(table[0][loop.SETUP]) > 0 and table[1][loop.SETUP] == ""  # once a session
+  wall = [float(r["time/wall_s"]) for r in table]
+  for row, chunk_wall in zip(table, np.diff([0.0, *wall])):
+    train, evaluation, compiling = (float(row[c]) for c in (loop.TRAIN, loop.EVAL, loop.COMPILE))
+    assert min(train, evaluation, compiling) >= 0
+    assert train + evaluation <= chunk_wall + 2e-3  # rounded to ms
+  # the first chunk compiles the chunk and evaluation programs; the second, nothing again
+  assert float(table[0][loop.COMPILE]) > 0 and float(table[1][loop.COMPILE]) < 0.5
 
 
 def test_curves_are_redrawn_after_every_chunk_when_the_interval_is_zero(two_chunks):
@@ -192,20 +211,81 @@ def test_dagger_buffer_keeps_the_demonstrations_over_more_rounds_than_the_recipe
 
 
 def test_a_chunk_hands_the_state_back_laid_out_and_typed_as_it_took_it():
-  # a state that comes back otherwise makes the next chunk compile the program again
+  # a state that comes back otherwise makes the next chunk compile the program again; the
+  # state made beside chunk 1's compile (ahead.py) is laid out as its shapes said
   import jax
   from cgail_jax import envs
   from cgail_jax.data import demos
+  from cgail_jax.host import ahead
   cfg = RunConfig(env="pointmass", algo="cgail", k="0,10", preset="smoke")
   expert = demos.load("pointmass").replace(meta={})
   alg = build.build(resolve(cfg), envs.make("pointmass"), expert)
-  sweep = runner.place_sweep(alg, [alg.hparams(k) for k in (0.0, 10.0)], [0, 1], expert, 1)
+  sweep = runner.place_sweep(alg, [alg.hparams(k) for k in (0.0, 10.0)], [0, 1], expert, 1,
+                             ahead_of_chunk=True)
   chunk = runner.chunk_program(alg, 1, sweep)
   keys = jax.vmap(jax.random.split)(sweep.keys)[:, 1]
-  state, _ = chunk(sweep.hparams, sweep.state, keys, sweep.expert_data)
-  went_in, came_back = (jax.tree.leaves(jax.tree.map(lambda x: (x.sharding, x.aval), t))
-                        for t in (sweep.state, state))
-  assert went_in == came_back
-  assert chunk._cache_size() == 1
+  chunk.lower(sweep.hparams, sweep.state.abstract, keys, sweep.expert_data).compile()
+  placed = sweep.state.result()
+  compiled = []
+  listen = lambda event, *_, **__: compiled.append(event.endswith("backend_compile_duration"))
+  jax.monitoring.register_event_duration_secs_listener(listen)
+  try:
+    state, _ = chunk(sweep.hparams, placed, keys, sweep.expert_data)
+  finally:
+    jax.monitoring.unregister_event_duration_listener(listen)
+  assert not any(compiled)  # chunk 1 ran the program compiled for the shapes
+  typed = lambda x: (x.sharding, x.shape, x.dtype, x.weak_type)
+  went_in, came_back, said = (jax.tree.leaves(jax.tree.map(typed, t))
+                              for t in (placed, state, sweep.state.abstract))
+  assert went_in == came_back == said
   chunk(sweep.hparams, state, keys, sweep.expert_data)
   assert chunk._cache_size() == 1  # the second chunk ran the first one's program
+
+
+def test_a_chunk_hands_back_strong_types_where_its_step_makes_weak_ones():
+  # brax's tasks step to weakly typed floats (done); handed on, the next chunk compiles again
+  import jax
+  import jax.numpy as jnp
+  from cgail_jax.step import scan_steps
+  step = lambda h, s, k: ({"done": jnp.where(s["done"] > h, 0.0, 1.0), "n": s["n"] + 1}, {})
+  chunk = jax.jit(scan_steps(step, 2))
+  state = {"done": jnp.zeros(3), "n": jnp.zeros((), jnp.int32)}
+  out, _ = chunk(0.5, state, jax.random.PRNGKey(0))
+  assert jax.tree.map(jax.typeof, out) == jax.tree.map(jax.typeof, state)
+  chunk(0.5, out, jax.random.PRNGKey(1))
+  assert chunk._cache_size() == 1
+
+
+CACHE_OPTIONS = ("jax_compilation_cache_dir", "jax_enable_compilation_cache",
+                 "jax_persistent_cache_min_compile_time_secs",
+                 "jax_persistent_cache_min_entry_size_bytes")
+
+
+@pytest.fixture
+def jax_cache_options():
+  """The session's cache settings (conftest's), put back after a test that changes them."""
+  import jax
+  from jax.experimental.compilation_cache import compilation_cache
+  saved = {name: getattr(jax.config, name) for name in CACHE_OPTIONS}
+  yield
+  for name, value in saved.items():
+    jax.config.update(name, value)
+  compilation_cache.reset_cache()
+
+
+def test_compiled_programs_go_to_the_cache_folder_unless_turned_off(tmp_path, monkeypatch,
+                                                                    jax_cache_options):
+  import jax
+  monkeypatch.delenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", raising=False)  # conftest's
+  monkeypatch.setenv(compile_cache.ENV_DIR, str(tmp_path / "on"))
+  cfg = cli.parse(RunConfig, args=["--env", "pointmass", "--algo", "bc", "--total-steps", "20",
+                                   "--chunks", "1", "--eval-episodes", "2", "--out",
+                                   str(tmp_path / "run")])
+  runner.run(cfg)
+  assert any((tmp_path / "on").glob("jit_*"))
+  # off: a program compiled afresh (a new function) is written to neither folder
+  written = set((tmp_path / "on").iterdir())
+  monkeypatch.setenv(compile_cache.ENV_DIR, str(tmp_path / "off"))
+  cli.parse(RunConfig, args=["--no-compile-cache"])
+  jax.jit(lambda x: x * 3 + 1)(np.arange(5.0)).block_until_ready()
+  assert set((tmp_path / "on").iterdir()) == written and not (tmp_path / "off").exists()

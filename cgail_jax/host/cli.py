@@ -1,13 +1,16 @@
-"""What the command-line scripts share: user errors as one line and exit code 2."""
+"""What the command-line scripts share: their flags parsed (with JAX's compilation cache set
+as they say), user errors as one line and exit code 2."""
 
 from __future__ import annotations
 
 import datetime
+import os
 import sys
+import time
 from typing import Callable
 
 from cgail_jax import checkpoint, envs
-from cgail_jax.host import interrupts, rundir
+from cgail_jax.host import compile_cache, interrupts, rundir
 # The scripts' name for it; it lives below the host, where the data layer records it too.
 from cgail_jax.provenance import git_commit  # noqa: F401
 
@@ -15,6 +18,16 @@ USER_ERRORS = (envs.UnknownTaskError, rundir.RunError, checkpoint.CheckpointErro
                FileExistsError, FileNotFoundError, ValueError)
 EXIT_USAGE = 2
 EXIT_DIVERGED = 3
+
+
+def parse(cls: type, description: str | None = None, args: list[str] | None = None):
+  """``tyro.cli(cls)`` of a script's flags (``args``: default the command line), then JAX's
+  persistent compilation cache on or off as its ``compile_cache`` flag says
+  (``compile_cache.configure``), before anything compiles."""
+  import tyro
+  parsed = tyro.cli(cls, description=description, args=args)
+  compile_cache.configure(getattr(parsed, "compile_cache", True))
+  return parsed
 
 
 def guarded(main: Callable[[], object]) -> int:
@@ -43,6 +56,29 @@ def guarded(main: Callable[[], object]) -> int:
     print(f"error: {message}", file=sys.stderr)
     return EXIT_USAGE
   return 0
+
+
+def _process_start() -> float | None:
+  """When this process started, on ``time.time()``'s clock (Linux's /proc; else None)."""
+  try:
+    with open("/proc/self/stat") as f:
+      started = int(f.read().rsplit(")", 1)[1].split()[19])  # field 22: clock ticks after boot
+    age = time.clock_gettime(time.CLOCK_BOOTTIME) - started / os.sysconf("SC_CLK_TCK")
+    return time.time() - age
+  except (OSError, ValueError, IndexError, AttributeError):
+    return None
+
+
+_unclaimed_start = [_process_start()]  # the process's start, until a run claims it
+
+
+def setup_start(began: float) -> float:
+  """When a run's set-up began, which metrics.csv's ``time/setup_s`` counts from: the
+  process's start for the first run of the process to reach its loop (the interpreter and
+  imports included), ``began`` (the run's own start) for any later one (reproduce.py's
+  next program) or where the process's start is unknown."""
+  start = _unclaimed_start.pop() if _unclaimed_start else None
+  return began if start is None else start
 
 
 def os_error_message(e: OSError) -> str:
