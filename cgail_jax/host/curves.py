@@ -71,6 +71,11 @@ def per_run(columns: dict[str, np.ndarray], name: str,
   return {}
 
 
+def preload() -> None:
+  """Imports what ``plot`` draws with (half a second on the CPU), ahead of its first call."""
+  import matplotlib.figure  # noqa: F401
+
+
 def plot(path, out: Path | None = None) -> Path | None:
   """Draws run directory ``path``'s curves to ``out`` (default ``path/curves.png``);
   returns it, or None while metrics.csv has no row."""

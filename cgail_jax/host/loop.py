@@ -89,6 +89,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
              dynamic_ncols=True, disable=not sharding.is_main())
   fastest = float("inf")
   drawn_at, drawn = start, start_chunk  # curves.png: when, and after which chunk, last drawn
+  # its first drawing, after chunk 1, would import matplotlib: done beside chunk 1 instead
+  threading.Thread(target=curves.preload, daemon=True).start()
   try:
     with interrupts.stopping_between_chunks(), CompileClock() as compiling:
       for chunk in range(start_chunk, num_chunks):
