@@ -11,6 +11,7 @@ compile, which releases the GIL, instead of before and after it. The runner's fi
 from __future__ import annotations
 
 import contextlib
+import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Callable
 
@@ -50,6 +51,15 @@ class Pending:
       return jitted(*a)
 
     return call
+
+
+def worthwhile() -> bool:
+  """Whether to make a state ahead: in one process (on several, each keeps one order of its
+  collectives) with more than one core to run on (on one, two compiles only take turns:
+  Hopper's smoke run under ``taskset -c 0`` took 114 s so, 105 s without)."""
+  cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+           else os.cpu_count() or 1)
+  return jax.process_count() == 1 and cores > 1
 
 
 def layout(state):

@@ -278,10 +278,10 @@ def _train(s: Settings, run_dir: rundir.RunDir | None, made_by: dict, began: flo
         s, made_by=made_by, iterations_per_chunk=iters, devices=num_devices), force=cfg.force)
   resume_command = announce(run_dir, RUN_SCRIPT)
 
-  # the state made while chunk 1 compiles (ahead.py): not a resumed run's, nor on many hosts
+  # the state made while chunk 1 compiles (ahead.py); a resumed run's is its checkpoint's
   sweep = place_sweep(alg, [alg.hparams(k, a) for k, a, _ in pairs],
                       [seed for _, _, seed in pairs], expert_data, num_devices,
-                      ahead_of_chunk=resume is None and jax.process_count() == 1)
+                      ahead_of_chunk=resume is None and ahead.worthwhile())
   hparams, state, keys, expert_data = sweep.hparams, sweep.state, sweep.keys, sweep.expert_data
 
   chunk = chunk_program(alg, iters, sweep)
