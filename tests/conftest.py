@@ -33,10 +33,9 @@ os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
 
 
-# Test files slowest first, by a one-core profile (`pytest --durations`; the profiles of
-# 2026-12-21 to 24 are in git history, benchmarks/results/test_suite-* at 56e9b68): with
-# two workers taking one file at a time, a slow file sent last keeps one core busy after the
-# other has finished. Files not named run after these.
+# Test files slowest first, by a one-core profile (`pytest --durations`): with two workers
+# taking one file at a time, a slow file sent last keeps one core busy after the other has
+# finished. Files not named run after these.
 SLOWEST_FIRST = ("test_sharding.py", "test_faults.py", "test_reproduce.py", "test_envs.py",
                  "test_user_task.py", "test_nonfinite.py",
                  "test_ppo_learning.py", "test_generator_control.py",
