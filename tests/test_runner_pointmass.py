@@ -12,7 +12,8 @@ import orbax.checkpoint as ocp
 import pytest
 from PIL import Image
 
-from cgail_jax.host import cli, build, compile_cache, curves, loop, records, runner, rundir
+from cgail_jax.host import (ahead, cli, build, compile_cache, curves, loop, records, runner,
+                            rundir)
 from cgail_jax.host.config import RunConfig
 from cgail_jax.host.settings import resolve
 
@@ -27,8 +28,9 @@ def final_leaves(path: Path) -> dict:
 @pytest.fixture(scope="module")
 def two_chunks(tmp_path_factory):
   """SMALL over 2 chunks, straight (curves.png's draws recorded, redrawn after every
-  chunk) and stopped after its first chunk (``broken``), with a copy of the stopped run
-  left unresumed for the test that edits its recipe before resuming it."""
+  chunk; its initial state made beside chunk 1's compile, ``ahead``, as on a GPU's host)
+  and stopped after its first chunk (``broken``; made before it), with a copy of the
+  stopped run left unresumed for the test that edits its recipe before resuming it."""
   tmp = tmp_path_factory.mktemp("two_chunks")
   cfg = dict(SMALL, chunks=2, total_steps=2 * 2 * 320)
   drawn = []
@@ -37,6 +39,7 @@ def two_chunks(tmp_path_factory):
     m.setattr(curves, "plot", lambda path: drawn.append(
         (plot(path), len(curves.read_columns(path)["env_steps"]))))
     m.setattr(curves, "EVERY_S", 0.0)
+    m.setattr(ahead, "worthwhile", lambda: True)
     straight = runner.run(RunConfig(**cfg, out=tmp / "straight"))
   # max_seconds=0 stops after the first chunk, as an interruption would
   broken = runner.run(RunConfig(**cfg, out=tmp / "broken", max_seconds=0.0))
@@ -216,7 +219,6 @@ def test_a_chunk_hands_the_state_back_laid_out_and_typed_as_it_took_it():
   import jax
   from cgail_jax import envs
   from cgail_jax.data import demos
-  from cgail_jax.host import ahead
   cfg = RunConfig(env="pointmass", algo="cgail", k="0,10", preset="smoke")
   expert = demos.load("pointmass").replace(meta={})
   alg = build.build(resolve(cfg), envs.make("pointmass"), expert)

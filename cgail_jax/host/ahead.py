@@ -55,11 +55,13 @@ class Pending:
 
 def worthwhile() -> bool:
   """Whether to make a state ahead: in one process (on several, each keeps one order of its
-  collectives) with more than one core to run on (on one, two compiles only take turns:
-  Hopper's smoke run under ``taskset -c 0`` took 114 s so, 105 s without)."""
+  collectives) with more than two cores to run on. On one the two compiles only take turns
+  (Hopper's smoke run under ``taskset -c 0``: 114 s so, 105 s without); on two, this
+  project's CPU machine, runs showed no gain either way and the tests' two workers fill
+  both."""
   cores = (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
            else os.cpu_count() or 1)
-  return jax.process_count() == 1 and cores > 1
+  return jax.process_count() == 1 and cores > 2
 
 
 def layout(state):
