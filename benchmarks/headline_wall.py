@@ -199,7 +199,9 @@ def run_arms(args: Args) -> list[dict]:
       command = [sys.executable, str(script), *flags, "--out", str(out)]
       print(f"{arm}: {shlex.join(command)}", file=sys.stderr, flush=True)
       ran = timed_run(command, arm_env(arm, args, cache), work / f"{arm}.log")
-      rows.append({**breakdown(arm, out, ran), "command": shlex.join(command)})
+      shown = ["python", str(script.relative_to(ROOT) if script.is_relative_to(ROOT) else script),
+               *flags, "--out", f"TMP/{arm}"]  # as one would type it, from the repository
+      rows.append({**breakdown(arm, out, ran), "command": shlex.join(shown)})
       shutil.copy(work / f"{arm}.log", out / "log.txt")
       print(f"{arm}: {rows[-1]['process_wall_s']:.1f} s", file=sys.stderr, flush=True)
     rows[0]["_work"] = str(work)
