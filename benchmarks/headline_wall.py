@@ -112,8 +112,11 @@ def check_base(args: Args) -> None:
   if not (args.base_dir / "cgail_jax").is_dir() or not (args.base_dir / "experiments").is_dir():
     raise SystemExit(f"error: {args.base_dir}: no cgail_jax/ and experiments/ (make it as the "
                      "docstring says)")
-  if not (args.base_dir / "data").exists():
-    (args.base_dir / "data").symlink_to(ROOT / "data", target_is_directory=True)
+  data = args.base_dir / "data"
+  if data.is_symlink() and data.resolve() != (ROOT / "data").resolve():
+    data.unlink()  # made on another machine, where the checkout lay elsewhere
+  if not data.exists():
+    data.symlink_to(ROOT / "data", target_is_directory=True)
   # -P: no working directory on the path, as for a script run from elsewhere
   found = subprocess.run([sys.executable, "-P", "-c", "import importlib.util as u; print(u."
                           "find_spec('cgail_jax').origin)"], capture_output=True, text=True,
