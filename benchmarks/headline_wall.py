@@ -112,8 +112,11 @@ def check_base(args: Args) -> None:
   if not (args.base_dir / "cgail_jax").is_dir() or not (args.base_dir / "experiments").is_dir():
     raise SystemExit(f"error: {args.base_dir}: no cgail_jax/ and experiments/ (make it as the "
                      "docstring says)")
-  if not (args.base_dir / "data").exists():
-    (args.base_dir / "data").symlink_to(ROOT / "data", target_is_directory=True)
+  data = args.base_dir / "data"
+  if data.is_symlink() and data.resolve() != (ROOT / "data").resolve():
+    data.unlink()  # made on another machine, where the checkout lay elsewhere
+  if not data.exists():
+    data.symlink_to(ROOT / "data", target_is_directory=True)
   # -P: no working directory on the path, as for a script run from elsewhere
   found = subprocess.run([sys.executable, "-P", "-c", "import importlib.util as u; print(u."
                           "find_spec('cgail_jax').origin)"], capture_output=True, text=True,
@@ -199,7 +202,9 @@ def run_arms(args: Args) -> list[dict]:
       command = [sys.executable, str(script), *flags, "--out", str(out)]
       print(f"{arm}: {shlex.join(command)}", file=sys.stderr, flush=True)
       ran = timed_run(command, arm_env(arm, args, cache), work / f"{arm}.log")
-      rows.append({**breakdown(arm, out, ran), "command": shlex.join(command)})
+      shown = ["python", str(script.relative_to(ROOT) if script.is_relative_to(ROOT) else script),
+               *flags, "--out", f"TMP/{arm}"]  # as one would type it, from the repository
+      rows.append({**breakdown(arm, out, ran), "command": shlex.join(shown)})
       shutil.copy(work / f"{arm}.log", out / "log.txt")
       print(f"{arm}: {rows[-1]['process_wall_s']:.1f} s", file=sys.stderr, flush=True)
     rows[0]["_work"] = str(work)
