@@ -101,10 +101,14 @@ def device_kind() -> tuple[str, int, str]:
 def arm_env(arm: str, args: Args, cache: Path) -> dict:
   env = {k: v for k, v in os.environ.items()
          if k not in ("JAX_COMPILATION_CACHE_DIR", "CGAIL_JAX_CACHE_DIR", "PYTHONPATH")}
+  # the path's other entries stay (the GPU machine's packages, installed with --target)
+  others = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep)
+            if p and Path(p).resolve() not in (ROOT.resolve(), args.base_dir.resolve())]
   if arm == "base":
-    return {**env, "PYTHONPATH": str(args.base_dir.resolve()),
+    return {**env, "PYTHONPATH": os.pathsep.join([str(args.base_dir.resolve()), *others]),
             "CGAIL_GIT_COMMIT": args.base_commit}
-  return {**env, "PYTHONPATH": str(ROOT), "CGAIL_JAX_CACHE_DIR": str(cache)}
+  return {**env, "PYTHONPATH": os.pathsep.join([str(ROOT), *others]),
+          "CGAIL_JAX_CACHE_DIR": str(cache)}
 
 
 def check_base(args: Args) -> None:
