@@ -45,10 +45,14 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   and TensorBoard and the state is checkpointed; ``curves.png`` is redrawn at most every
   ``curves.EVERY_S`` seconds and when the loop ends. ``max_seconds`` stops after the chunk
   that passes it, or sooner: after a chunk when the next one, timed as the fastest so far
-  (evaluation and saving included), would end past it. At least one chunk runs; the
+  (from one chunk's dispatch to the next's), would end past it. At least one chunk runs; the
   checkpoint lets ``--resume`` continue. ``reserve()``: the seconds the caller's work after
   the loop will take (a final evaluation), kept free of chunks, so that the process ends
   within ``max_seconds`` and one chunk.
+
+  The next chunk is dispatched once a chunk is evaluated, before it is logged and saved (the
+  device trains while the host writes), so whether it runs (a signal, the budget) is decided
+  then; a chunk that fails its finite check was never followed by one.
 
   A chunk whose env steps were not all finite (``nonfinite.METRIC``, summed over it) prints
   one warning line naming ``task``, and the run's count goes on the progress bar.
@@ -93,9 +97,13 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   threading.Thread(target=curves.preload, daemon=True).start()
   try:
     with interrupts.stopping_between_chunks(), CompileClock() as compiling:
+      # chunk N + 1 is dispatched as soon as chunk N is evaluated, so the device trains it
+      # while the host logs, draws and saves chunk N (the host's work per chunk: 0.3-0.5 s of
+      # a 6 s Ant chunk, 2-4 s of the 20-run program's 17 s, on an H200)
+      chunk_start, compiled_before = time.time(), 0.0  # the first dispatch compiles it
+      in_flight = chunk_fn(state, key) if start_chunk < num_chunks else None
       for chunk in range(start_chunk, num_chunks):
-        chunk_start, compiled_before = time.time(), compiling.seconds
-        new_state, new_key, metrics = chunk_fn(state, key)
+        new_state, new_key, metrics = in_flight
         env_steps = (chunk + 1) * env_steps_per_chunk
         metrics = sharding.to_host(metrics)
         trained = time.time()
@@ -112,13 +120,32 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
         row.update({COMPILE: round(compiling.seconds - compiled_before, 3),
                     TRAIN: round(trained - chunk_start, 3),
                     EVAL: round(evaluated - evaluating, 3)})
+        done = chunk + 1
+        # whether chunk done + 1 runs, decided before it is dispatched: a signal, or the
+        # budget, which the fastest chunk so far (dispatch to dispatch) would pass
+        took = time.time() - chunk_start
+        fastest = min(fastest, took)
+        stop = None
+        signum = int(sharding.broadcast(np.int32(interrupts.requested() or 0)))
+        if signum:  # process 0's signal stops every process after the same chunk
+          interrupts.request(signum)
+          stop = "signal"
+        elif done < num_chunks and max_seconds is not None:
+          elapsed = time.time() - budget_from
+          after = 0.0 if reserve is None else reserve()
+          if sharding.broadcast(np.int32(elapsed + fastest + after > max_seconds)):
+            stop = ("reached" if elapsed > max_seconds else
+                    "would be passed by the next chunk" + (
+                        f" and the {_duration(after)} after the loop" if after else ""))
+        if done < num_chunks and stop is None:
+          chunk_start, compiled_before = time.time(), compiling.seconds
+          in_flight = chunk_fn(state, key)
         logger.log(env_steps, row)
         if time.time() - drawn_at >= curves.EVERY_S:
           curves.update(run.path)  # curves.png, redrawn from metrics.csv
-          drawn_at, drawn = time.time(), chunk + 1
-        run.save_checkpoint(chunk + 1, {"state": state, "key": key})
-        interrupts.saved(chunk + 1)
-        done = chunk + 1
+          drawn_at, drawn = time.time(), done
+        run.save_checkpoint(done, {"state": state, "key": key})
+        interrupts.saved(done)
         bar.update(1)
         if postfix_key and isinstance(row.get(postfix_key), float):  # blank: not evaluated
           shown[postfix_key.split("/")[-1]] = f"{row[postfix_key]:.4g}"
@@ -130,23 +157,13 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
                                         env_steps, nonfinite_total), file=sys.stderr)
         if shown:
           bar.set_postfix(shown)
-        took = time.time() - chunk_start
         if chunk == start_chunk and done < num_chunks and sharding.is_main():
-          bar.write(estimate(took, compiling.seconds, num_chunks - done))
-        fastest = min(fastest, took)
-        elapsed = time.time() - budget_from
-        signum = int(sharding.broadcast(np.int32(interrupts.requested() or 0)))
-        if signum:  # process 0's signal stops every process after the same chunk
-          interrupts.request(signum)
+          bar.write(estimate(took, row[COMPILE], num_chunks - done))
+        if stop == "signal":
           break
-        after = 0.0 if reserve is None else reserve()
-        if max_seconds is not None and done < num_chunks and sharding.broadcast(
-            np.int32(elapsed + fastest + after > max_seconds)):
-          reached = ("reached" if elapsed > max_seconds else
-                     "would be passed by the next chunk" + (
-                         f" and the {_duration(after)} after the loop" if after else ""))
+        if stop is not None:
           if sharding.is_main():
-            bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} {reached}")
+            bar.write(f"stopping after chunk {done}: --max-seconds {max_seconds:g} {stop}")
           break
   finally:
     bar.close()
