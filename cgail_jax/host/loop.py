@@ -98,8 +98,8 @@ def train_loop(run: rundir.RunDir, chunk_fn: ChunkFn, state, key, *, start_chunk
   try:
     with interrupts.stopping_between_chunks(), CompileClock() as compiling:
       # chunk N + 1 is dispatched as soon as chunk N is evaluated, so the device trains it
-      # while the host logs, draws and saves chunk N (the host's work per chunk: 0.3-0.5 s of
-      # a 6 s Ant chunk, 2-4 s of the 20-run program's 17 s, on an H200)
+      # while the host logs, draws and saves chunk N (a median 0.34 s of a 6 s Ant chunk,
+      # 2.46 s of the 20-run program's 17 s, on an H200: docs/usage.md)
       chunk_start, compiled_before = time.time(), 0.0  # the first dispatch compiles it
       in_flight = chunk_fn(state, key) if start_chunk < num_chunks else None
       for chunk in range(start_chunk, num_chunks):
