@@ -308,7 +308,9 @@ def main(args: Args) -> None:
       raise SystemExit(f"error: --arms {' '.join(unknown)}: each must be one of {ARMS}")
     kind, count, version = device_kind()
     made_on = (datetime.date.today().isoformat(), kind, count)
-    software = f"jax {version} (HEAD's environment for every arm)."
+    software = f"jax {version} (HEAD's environment for every arm)" + (
+        f"; XLA_FLAGS={os.environ['XLA_FLAGS']} in every arm." if os.environ.get("XLA_FLAGS")
+        else ".")  # --xla_gpu_deterministic_ops=true: the same seed then trains alike
     rows = run_arms(args)
     what = {"env": args.env, "k": args.k, "seeds": args.seeds, "base_commit": args.base_commit}
   print(table(rows))
