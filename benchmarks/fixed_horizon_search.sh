@@ -15,15 +15,20 @@
 # (HalfCheetah's, which needed weight 10); Hopper at Walker2d's 2048 envs x 10 steps (its
 # own 256 x 20 x 4 made 28-55 s chunks side by side) at weights 1 and 10. PLAN 4 (after
 # entropy 1e-2 lifted Walker2d's weight 3 to 0.73): Walker2d at weight 3 by entropy 1e-2 and
-# 3e-2, Hopper at 2048 x 10 by weights 1 and 3 at entropy 1e-2. Ant's own search (weights 1
-# and 10, alone on the card) ran after benchmarks/nonfinite_guard.py in one job:
+# 3e-2, Hopper at 2048 x 10 by weights 1 and 3 at entropy 1e-2. PLAN 5 (Walker2d plateaued at
+# 0.73, Hopper's seeds at 0.58 and 0.97): both at weight 3 and entropy 1e-2 by the
+# discriminator's learning rate 1e-4 or 3e-4, Walker2d also by the discount 0.98 (imitation's
+# Walker) or 0.99. PLAN 6 (Ant's weight 10 still rose 0.05 a chunk at 20M steps), alone: Ant
+# at weight 10 for 30M steps in 30 chunks by the policy's learning rate 3e-4 or 6e-4.
+# Ant's own search (weights 1 and 10, alone on the card) ran after
+# benchmarks/nonfinite_guard.py in one job:
 #   python benchmarks/recipe_search.py --env ant --tag fh_gp --k 0 --seeds 2 \
 #     --total-steps 20070400 --chunks 20 --eval-episodes 32 --max-seconds 319 \
 #     --static fixed_horizon=true,gradient_penalty=true --grid grad_penalty=1,10
-#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3|4]
+#   bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3|4|5|6]
 set -u
-if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[1234]$ ]]; then
-  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3|4]" >&2
+if [ $# -lt 2 ] || [ $# -gt 3 ] || ! [[ ${3:-1} =~ ^[1-6]$ ]]; then
+  echo "usage: bash benchmarks/fixed_horizon_search.sh SECONDS OUT [1|2|3|4|5|6]" >&2
   exit 2
 fi
 seconds=$1 out=$2 plan=${3:-1}
@@ -32,6 +37,7 @@ cd "$(dirname "$0")/.."
 share=0.14
 [ "$plan" = 2 ] && share=0.28
 [ "$plan" -ge 3 ] && share=0.45
+[ "$plan" = 6 ] && share=0.9
 export PYTHONUNBUFFERED=1 XLA_PYTHON_CLIENT_MEM_FRACTION=${XLA_PYTHON_CLIENT_MEM_FRACTION:-$share}
 start=$SECONDS
 touch "$out/.start"
@@ -39,7 +45,8 @@ search() {  # task tag k static [recipe_search's other flags]
   local task=$1 tag=$2 k=$3 static=fixed_horizon=true${4:+,$4}
   shift 4
   (timeout $((seconds + 30)) python benchmarks/recipe_search.py --env "$task" --tag "$tag" \
-     --k "$k" --seeds 2 --total-steps "$(steps "$task")" --chunks 20 --eval-episodes 32 \
+     --k "$k" --seeds 2 --total-steps "${TOTAL:-$(steps "$task")}" --chunks "${CHUNKS:-20}" \
+     --eval-episodes 32 \
      --max-seconds "$seconds" --static "$static" "$@" > "$out/search_${task}_$tag.log" 2>&1
    echo "search $task $tag: exit $? at $((SECONDS - start)) s" >> "$out/job.txt") &
 }
@@ -60,6 +67,14 @@ elif [ "$plan" = 4 ]; then
   search walker2d fh_gp4 0 gradient_penalty=true --grid "grad_penalty=3;entropy_cost=1e-2,3e-2"
   search hopper fh_gp4_2048 0 gradient_penalty=true,num_envs=2048,unroll_length=10,num_unrolls=1 \
     --grid "grad_penalty=1,3;entropy_cost=1e-2"
+elif [ "$plan" = 5 ]; then
+  search walker2d fh_gp5 0 gradient_penalty=true \
+    --grid "grad_penalty=3;entropy_cost=1e-2;disc_learning_rate=1e-4,3e-4;discount=0.98,0.99"
+  search hopper fh_gp5_2048 0 gradient_penalty=true,num_envs=2048,unroll_length=10,num_unrolls=1 \
+    --grid "grad_penalty=3;entropy_cost=1e-2;disc_learning_rate=1e-4,3e-4"
+elif [ "$plan" = 6 ]; then
+  TOTAL=30105600 CHUNKS=30 search ant fh_gp10_30m 0 gradient_penalty=true \
+    --grid "grad_penalty=10;learning_rate=3e-4,6e-4"
 else
   search walker2d fh_gp2 0 gradient_penalty=true --grid "grad_penalty=0.3,1,3"
   search hopper fh_gp 0 gradient_penalty=true --grid "grad_penalty=1,10"
