@@ -28,11 +28,16 @@ from test_reproduce import SEEDS, TASK, read_json, tiny
 
 ROOT = Path(__file__).resolve().parent.parent
 RUN_PY = ROOT / "experiments" / "run.py"
+CHUNKS = 3
 # 10 PPO iterations a chunk: a chunk runs long enough (about a second here) for a signal
 # sent as the first chunk's checkpoint completes to land inside the second.
-CFG = dict(env="pointmass", algo="cgail", k="1", num_envs=16, eval_episodes=4, chunks=3,
-           total_steps=3 * 10 * 320)
+CFG = dict(env="pointmass", algo="cgail", k="1", num_envs=16, eval_episodes=4, chunks=CHUNKS,
+           total_steps=CHUNKS * 10 * 320)
 FLAGS = [f"--{k.replace('_', '-')}={v}" for k, v in CFG.items()]
+# BC, the cheapest run to build, where a test needs the host loop's stops and checkpoints
+# but not a chunk that lasts (SIGTERM's) nor the adversarial state (its resume compares that)
+BC_CFG = dict(env="pointmass", algo="bc", total_steps=CHUNKS * 10, chunks=CHUNKS,
+              eval_episodes=2)
 
 
 def final_leaves(path: Path) -> dict:
@@ -47,13 +52,18 @@ def assert_same_run(a: Path, b: Path) -> None:
     np.testing.assert_array_equal(np.asarray(la[name]), np.asarray(lb[name]))
   ra = json.loads((a / "eval.json").read_text())
   rb = json.loads((b / "eval.json").read_text())
-  assert ra["chunks_done"] == rb["chunks_done"] == CFG["chunks"]
+  assert ra["chunks_done"] == rb["chunks_done"] == CHUNKS
   assert [r["return_mean"] for r in ra["runs"]] == [r["return_mean"] for r in rb["runs"]]
 
 
 @pytest.fixture(scope="module")
 def straight(tmp_path_factory):
   return runner.run(RunConfig(**CFG, out=tmp_path_factory.mktemp("straight") / "run"))
+
+
+@pytest.fixture(scope="module")
+def straight_bc(tmp_path_factory):
+  return runner.run(RunConfig(**BC_CFG, out=tmp_path_factory.mktemp("straight_bc") / "run"))
 
 
 def wait_for(predicate, process, seconds=240.0):
@@ -89,7 +99,7 @@ def assert_stopped_after_a_chunk_and_resumes(out, straight, err, name, script):
   assert match, last
   assert "Traceback" not in err
   done = int(match.group(1))
-  assert 1 <= done < CFG["chunks"]
+  assert 1 <= done < CHUNKS
   assert json.loads((out / "eval.json").read_text())["chunks_done"] == done
   assert len(rundir.read_metrics(out)["env_steps"]) == done
   assert shlex.split(match.group(2)) == ["python", script, "--resume", str(out)]
@@ -112,17 +122,17 @@ def test_sigterm_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run
 
 
 def test_sigint_mid_chunk_stops_after_it_and_resume_equals_an_uninterrupted_run(
-    tmp_path, straight, monkeypatch, capfd):
-  """Ctrl-C in the second chunk, in this process (a real signal to a real process is
-  SIGTERM's test)."""
+    tmp_path, straight_bc, monkeypatch, capfd):
+  """Ctrl-C in the second chunk, in this process (a real signal to a real process, and an
+  adversarial run's resume, are SIGTERM's test)."""
   signal_at_the_check_of_chunk(monkeypatch, signal.SIGINT, 2)
   out = tmp_path / "run"
-  assert cli.guarded(lambda: runner.run(RunConfig(**CFG, out=out))) == 130
+  assert cli.guarded(lambda: runner.run(RunConfig(**BC_CFG, out=out))) == 130
   monkeypatch.undo()
   script = interrupts.script_command(RUN_PY)[1]  # relative to the working directory
   # the handler writes to fd 2
-  assert_stopped_after_a_chunk_and_resumes(out, straight, capfd.readouterr().err, "SIGINT",
-                                           script)
+  assert_stopped_after_a_chunk_and_resumes(out, straight_bc, capfd.readouterr().err,
+                                           "SIGINT", script)
 
 
 KILL_WHILE_SAVING_CHUNK_2 = """
@@ -151,9 +161,9 @@ runner.run(RunConfig(**eval(sys.argv[1]), out=sys.argv[2]))
 
 
 def test_a_process_killed_while_writing_a_checkpoint_resumes_from_the_one_before(
-    tmp_path, straight):
+    tmp_path, straight_bc):
   out = tmp_path / "run"
-  killed = subprocess.run([sys.executable, "-c", KILL_WHILE_SAVING_CHUNK_2, repr(CFG),
+  killed = subprocess.run([sys.executable, "-c", KILL_WHILE_SAVING_CHUNK_2, repr(BC_CFG),
                            str(out)], capture_output=True, text=True, cwd=tmp_path)
   assert killed.returncode == -signal.SIGKILL, killed.stderr
   partial = out / "checkpoints" / "chunk_000002"
@@ -161,9 +171,9 @@ def test_a_process_killed_while_writing_a_checkpoint_resumes_from_the_one_before
   assert rundir.RunDir.open(out).latest_checkpoint()[0] == 1
   assert len(rundir.read_metrics(out)["env_steps"]) == 2  # chunk 2 was logged, not saved
   runner.run(RunConfig(resume=out))
-  assert_same_run(straight, out)
+  assert_same_run(straight_bc, out)
   steps = rundir.read_metrics(out)["env_steps"]
-  assert steps == rundir.read_metrics(straight)["env_steps"]  # chunk 2's row once
+  assert steps == rundir.read_metrics(straight_bc)["env_steps"]  # chunk 2's row once
 
 
 def test_a_second_signal_stops_at_once_naming_the_last_checkpoint(tmp_path, capsys):
@@ -227,7 +237,7 @@ def test_a_full_disk_while_saving_keeps_the_last_checkpoint(tmp_path, monkeypatc
 
   monkeypatch.setattr(checkpoint, "save_pytree", disk_full_on_the_second)
   out = tmp_path / "run"
-  code = cli.guarded(lambda: runner.run(RunConfig(**CFG, out=out)))
+  code = cli.guarded(lambda: runner.run(RunConfig(**BC_CFG, out=out)))
   err = capsys.readouterr().err.strip().splitlines()
   assert code == 2
   assert err[-1] == (f"error: {out}/checkpoints/chunk_000002: checkpoint not written (no "
@@ -265,8 +275,7 @@ def test_help_is_quiet_with_one_default_per_flag_and_every_task():
 
 
 def test_the_cpu_note_makes_no_estimate_of_its_own(tmp_path, capsys):
-  runner.run(RunConfig(env="pointmass", algo="bc", total_steps=20, chunks=2, eval_episodes=2,
-                       out=tmp_path / "bc"))
+  runner.run(RunConfig(**dict(BC_CFG, total_steps=20, chunks=2), out=tmp_path / "bc"))
   printed = capsys.readouterr()
   assert "likely to take" not in printed.err
   assert "a time estimate follows the first chunk" in printed.err

@@ -13,7 +13,8 @@ from paper import generator_report as gr
 
 
 def tiny(tmp, **overrides):
-  return gr.Args(**{**dict(env="pointmass", alpha="0,-0.1", seeds=2, total_steps=8_000,
+  # one PPO iteration (320 env steps) a chunk: the tests read the bookkeeping, not learning
+  return gr.Args(**{**dict(env="pointmass", alpha="0,-0.1", seeds=2, total_steps=1_600,
                            num_envs=16, chunks=5, eval_episodes=4, density_steps=100,
                            results=tmp / "results", runs_dir=tmp / "runs"), **overrides})
 
@@ -46,7 +47,7 @@ def test_oscillation_is_the_std_over_the_last_fifth(written):
   for r in data["runs"]:
     label = f"k=1,alpha={r['alpha']:g},seed={r['seed']}"
     curve = [float(row[f"eval/normalized_score[{label}]"]) for row in table]
-    # 5 evaluations: the last 20% of training holds the last two (steps 6400 and 8000)
+    # 5 evaluations: the last 20% of training holds the last two (steps 1280 and 1600)
     assert r["evaluations_in_last_20pct"] == 2
     assert r["oscillation"] == pytest.approx(float(np.std(curve[-2:])), abs=1e-12)
 

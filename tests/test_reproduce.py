@@ -1,7 +1,7 @@
 """experiments/reproduce.py on the pointmass probe at a tiny budget: the results tree has the
 layout report.py reads, its numbers are the run directories' (GAIL is exactly the k = 0 runs
 of the shared C-GAIL program), report.py builds Table 1 and Figure 1 from it, and an
-existing tree is refused before anything runs. CPU, about a minute (compilation-bound)."""
+existing tree is refused before anything runs. CPU, under a minute (compilation-bound)."""
 
 import csv
 import dataclasses
@@ -15,7 +15,7 @@ import pytest
 
 from cgail_jax import provenance
 from cgail_jax.data import demos
-from cgail_jax.host import cli, rundir
+from cgail_jax.host import cli, curves, rundir
 from paper import report, reproduce
 
 from conftest import ROOT
@@ -23,7 +23,9 @@ from test_report import load_experiment, section
 
 TASK = "pointmass"
 SEEDS, NUM_ENVS, CHUNKS = 2, 16, 2
-TOTAL, BC_STEPS, DAGGER_STEPS, WARM_BC = 4_000, 1_000, 3_200, 200
+# One PPO iteration and one DAgger round a chunk, each budget rounded up to them: the tests
+# read the layout and bookkeeping, not learning. BC_STEPS: test_faults' BC run (one compile).
+TOTAL, BC_STEPS, DAGGER_STEPS, WARM_BC = 600, 200, 3_200, 100
 WARM_DIRS = {"cgail_warm_k0.1", "cgail_warm_k1", "cgail_warm_k10", "gail_warm"}
 METHOD_DIRS = {"cgail_k0.1", "cgail_k1", "cgail_k10", "gail", "airl", "bc", "dagger",
                *WARM_DIRS}
@@ -41,7 +43,11 @@ def tiny(tmp, **overrides):
 def tree(tmp_path_factory):
   tmp = tmp_path_factory.mktemp("reproduce")
   args = tiny(tmp)
-  task_dir = reproduce.reproduce(args, command="pytest")
+  # curves.png (1.6 s a program) is test_runner_pointmass' and test_curves' subject; no test
+  # here reads the run directories' pictures
+  with pytest.MonkeyPatch.context() as m:
+    m.setattr(curves, "plot", lambda *a, **k: None)
+    task_dir = reproduce.reproduce(args, command="pytest")
   return args, task_dir
 
 
