@@ -1,4 +1,4 @@
-"""A run's faults from outside (issue 45): SIGINT and SIGTERM stop it between chunks with a
+"""A run's faults from outside: SIGINT and SIGTERM stop it between chunks with a
 one-line --resume hint and exit 130 / 143; a process killed while writing a checkpoint
 resumes from the one before; a reproduce.py task killed mid-way keeps the programs it
 finished; OS errors on paths are one ``error:`` line and exit 2; --help is quiet, with one
