@@ -1,6 +1,7 @@
-"""results/table1/ holds the grid at Table 1's settings as far as it has run: each task's rows are kept
-together by the report (one code, task data and recipe hash), each finished every chunk of
-its program (none cut by a time limit), and each ran on one GPU that its run.json names."""
+"""results/table1/ holds the grid at Table 1's settings as far as it has run: each task's
+rows are kept together by the report (one code, task data and recipe hash), each finished
+every chunk of its program (none cut by a time limit), and each ran on one GPU that its
+run.json names."""
 
 import json
 
