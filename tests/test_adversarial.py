@@ -69,9 +69,11 @@ def test_gail_and_controlled_gail_learn_and_vmap_equals_solo(setup):
   keys = jax.vmap(jax.random.PRNGKey)(jnp.arange(3))
   state = init(keys)
   run_keys = jax.vmap(lambda i: jax.random.PRNGKey(50 + i))(jnp.arange(3))
-  for _ in range(3):  # 30 iterations, 38,400 env steps per run
+  for c in range(3):  # 30 iterations, 38,400 env steps per run
     run_keys = jax.vmap(lambda k: jax.random.split(k)[0])(run_keys)
     state, metrics = chunk(hparams(ks), state, run_keys, expert)
+    if c == 0:  # the first chunk from init: the vmapped grid compared with a solo run below
+      batched, first_keys = state, run_keys
   score = (np.asarray(returns(state, jax.random.PRNGKey(7))) - random) / (best - random)
   assert random < 30.0 < best
   assert np.all(score[:2] > 0.8), score  # GAIL and C-GAIL k = 1 near the expert
@@ -80,8 +82,6 @@ def test_gail_and_controlled_gail_learn_and_vmap_equals_solo(setup):
   gap = np.asarray(metrics["disc/abs_D_minus_half"])[:, -1]
   assert gap[2] < gap[0], gap
   # slice i of the vmapped (k, seed) grid equals the solo run with k_i and seed i
-  first_keys = jax.vmap(lambda i: jax.random.PRNGKey(50 + i))(jnp.arange(3))
-  batched, _ = chunk(hparams(ks), init(keys), first_keys, expert)
   i = 1
   solo, _ = chunk(hparams(ks[i:i + 1]), init(keys[i:i + 1]), first_keys[i:i + 1], expert)
   jax.tree.map(lambda b, s: np.testing.assert_allclose(b[i], s[0], rtol=1e-3, atol=1e-4),

@@ -197,12 +197,9 @@ def learners():
   on = gc.GeneratorControlConfig(fit_steps=300)
   off = Adversarial.create(ppo, config, expert)
   u2 = Adversarial.create(ppo, dataclasses.replace(config, generator_control=on), expert)
-
-  def programs(adv):
-    init = jax.jit(jax.vmap(lambda k: adv.init(k, 2, 2)))
-    return init, make_chunk(adv.train_step, 5)
-
-  return expert, programs(off), programs(u2)
+  # init does not read generator_control: one program starts both learners
+  init = jax.jit(jax.vmap(lambda k: off.init(k, 2, 2)))
+  return expert, init, make_chunk(off.train_step, 5), make_chunk(u2.train_step, 5)
 
 
 # alpha = 0 against D-only control: two programs compiled apart, so XLA may order a float sum
@@ -212,15 +209,15 @@ SAME_PROGRAM_ATOL = 1e-6
 
 
 def test_alpha_zero_is_d_only_controlled_gail_and_alpha_acts(learners):
-  expert, (init_off, chunk_off), (init_on, chunk_on) = learners
+  expert, init, chunk_off, chunk_on = learners
   alphas = jnp.array([0.0, -0.1])
   hp = jax.vmap(lambda a: AdversarialHParams(
       PPOHParams(learning_rate=1e-3, entropy_cost=1e-3, discount=0.95), 1.0, 1e-3, a
   ).as_arrays())(alphas)
   keys = jnp.stack([jax.random.PRNGKey(0)] * 2)  # same seed: the runs differ in alpha only
   run_keys = jnp.stack([jax.random.PRNGKey(3)] * 2)
-  off, _ = chunk_off(hp, init_off(keys), run_keys, expert)
-  on, metrics = chunk_on(hp, init_on(keys), run_keys, expert)
+  off, _ = chunk_off(hp, init(keys), run_keys, expert)
+  on, metrics = chunk_on(hp, init(keys), run_keys, expert)
   jax.tree.map(lambda a, b: np.testing.assert_allclose(a[0], b[0], rtol=0,
                                                        atol=SAME_PROGRAM_ATOL),
                (on.ppo.params, on.disc_params), (off.ppo.params, off.disc_params))
@@ -248,15 +245,17 @@ def test_generator_term_rides_per_minibatch_advantages():
   config = AdversarialConfig("gail", (32, 32), 2, 64)
   on = gc.GeneratorControlConfig(fit_steps=50)
   ends = []
+  off = Adversarial.create(ppo, config, expert)
+  # init reads no generator_control: both learners start from this one state
+  start = jax.jit(lambda k: off.init(k, 2, 2))(jax.random.PRNGKey(0))
   # alpha is traced: the controlled program is compiled once and run at 0 and -0.1.
-  for adv, alphas in ((Adversarial.create(ppo, config, expert), (0.0,)),
+  for adv, alphas in ((off, (0.0,)),
                       (Adversarial.create(ppo, dataclasses.replace(config, generator_control=on),
                                           expert), (0.0, -0.1))):
-    init = jax.jit(lambda k: adv.init(k, 2, 2))
     step = jax.jit(lambda h, s, k: adv.train_step(h, s, k, expert))
     for alpha in alphas:
       hp = AdversarialHParams(PPOHParams(learning_rate=1e-3), 1.0, 1e-3, alpha).as_arrays()
-      state, _ = step(hp, init(jax.random.PRNGKey(0)), jax.random.PRNGKey(1))
+      state, _ = step(hp, start, jax.random.PRNGKey(1))
       ends.append(jax.tree.leaves(state.ppo.params))
   for a, b in zip(ends[0], ends[1]):
     np.testing.assert_allclose(a, b, rtol=0, atol=SAME_PROGRAM_ATOL)

@@ -1,6 +1,7 @@
 """PPO learns the point-mass probe task, and vmap over seeds equals solo runs."""
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
@@ -68,6 +69,7 @@ def test_vmap_over_seeds_equals_solo_runs(setup):
                  batched.params, solo.params)
 
 
+@functools.cache  # two tests compare against the same configuration: trace it once
 def one_iteration(episode=EPISODE, **overrides):
   """The parameters after one PPO iteration on the point mass (8 envs, 20 steps each)."""
   overrides = dict(dict(num_envs=8, num_minibatches=2), **overrides)
@@ -158,12 +160,13 @@ def test_obs_clip_reaches_the_rollout_policy_and_evaluation():
   np.testing.assert_allclose(act(None)[1], act(10.0)[1], rtol=1e-6)
 
 
-def _brax_variant_learn_case(obs_clip):
-  """One ``learn`` of the brax variant (one minibatch of all segments, 2 epochs, no entropy
-  cost, so the minibatch order and the entropy noise drop out) and the same update built
-  from brax 0.14's own pieces: ``running_statistics.update``, ``compute_ppo_loss`` and
-  ``optax.adam``. The rollout has terminations, time limits and, at one step, an
-  observation 40 std from the running mean. Returns (our params, brax's in our layout)."""
+def _brax_variant_learn_case(obs_clips):
+  """Per clip of ``obs_clips``, one ``learn`` of the brax variant (one minibatch of all
+  segments, 2 epochs, no entropy cost, so the minibatch order and the entropy noise drop
+  out), and the same update built from brax 0.14's own pieces: ``running_statistics.update``,
+  ``compute_ppo_loss`` and ``optax.adam``. The rollout has terminations, time limits and, at
+  one step, an observation 40 std from the running mean. Returns (our params per clip,
+  brax's in our layout): brax's update reads no clip, so it is traced and run once."""
   import optax
   from brax.training import types as brax_types
   from brax.training.acme import running_statistics, specs
@@ -174,12 +177,12 @@ def _brax_variant_learn_case(obs_clip):
   from cgail_jax.normalization import RunningStats
   from cgail_jax.ppo import TrainState, Transition
   U, T, B, OBS, ACT = 2, 4, 3, 3, 2
-  cfg = PPOConfig(num_envs=B, unroll_length=T, num_unrolls=U, num_minibatches=1,
-                  num_epochs=2, policy_hidden=(8, 8), value_hidden=(16, 16),
-                  policy_std="softplus", action_squash="tanh", advantages_per_minibatch=True,
-                  truncation="mask", advantage_estimator="lookahead", adam_eps=1e-8,
-                  policy_out_scale=1.0, obs_clip=obs_clip)
-  ppo = PPO.create(cfg, None, ACT)
+  make_ppo = lambda clip: PPO.create(PPOConfig(
+      num_envs=B, unroll_length=T, num_unrolls=U, num_minibatches=1, num_epochs=2,
+      policy_hidden=(8, 8), value_hidden=(16, 16), policy_std="softplus",
+      action_squash="tanh", advantages_per_minibatch=True, truncation="mask",
+      advantage_estimator="lookahead", adam_eps=1e-8, policy_out_scale=1.0, obs_clip=clip),
+      None, ACT)
   bnet = brax_networks.make_ppo_networks(
       OBS, ACT, preprocess_observations_fn=running_statistics.normalize,
       policy_hidden_layer_sizes=(8, 8), value_hidden_layer_sizes=(16, 16))
@@ -228,11 +231,14 @@ def _brax_variant_learn_case(obs_clip):
                                   summed_variance=jnp.full(OBS, prior))
   hp = PPOHParams(learning_rate=3e-4, entropy_cost=0.0, discount=0.97, reward_scale=10.0)
   params = to_ours(bparams)
-  state = TrainState(params=params, opt_state=ppo.optimizer.init(params),
-                     obs_stats=ours_stats, env_state=None,
-                     env_steps=jnp.zeros(()), iteration=jnp.zeros((), jnp.int32))
-  state, _ = jax.jit(ppo.learn)(hp.as_arrays(), state, traj, traj.reward,
-                                jax.random.PRNGKey(2))
+  states = []
+  for clip in obs_clips:
+    ppo = make_ppo(clip)
+    state = TrainState(params=params, opt_state=ppo.optimizer.init(params),
+                       obs_stats=ours_stats, env_state=None,
+                       env_steps=jnp.zeros(()), iteration=jnp.zeros((), jnp.int32))
+    states.append(jax.jit(ppo.learn)(hp.as_arrays(), state, traj, traj.reward,
+                                     jax.random.PRNGKey(2))[0])
 
   @jax.jit
   def brax_update(bparams, brax_stats):
@@ -249,19 +255,19 @@ def _brax_variant_learn_case(obs_clip):
     return bparams, brax_stats
 
   bparams, brax_stats = brax_update(bparams, brax_stats)
-  np.testing.assert_allclose(state.obs_stats.mean, brax_stats.mean, rtol=1e-5, atol=1e-6)
-  np.testing.assert_allclose(jnp.sqrt(state.obs_stats.var), brax_stats.std, rtol=1e-5)
-  return state.params, to_ours(bparams)
+  for state in states:
+    np.testing.assert_allclose(state.obs_stats.mean, brax_stats.mean, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(jnp.sqrt(state.obs_stats.var), brax_stats.std, rtol=1e-5)
+  return [state.params for state in states], to_ours(bparams)
 
 
 def test_brax_variant_learn_with_obs_clip_none_is_brax_update():
   """Every brax option plus ``obs_clip=None``: the update is brax's to float; with the
   default clip the outlier step's normalised observation (37) is cut to 10 and the
   parameters part from brax's."""
-  ours, brax = _brax_variant_learn_case(None)
+  (ours, clipped), brax = _brax_variant_learn_case((None, 10.0))
   jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6),
                ours, brax)
-  clipped, brax = _brax_variant_learn_case(10.0)
   diffs = jax.tree.leaves(jax.tree.map(lambda a, b: float(jnp.max(jnp.abs(a - b))),
                                        clipped, brax))
   assert max(diffs) > 1e-5, diffs

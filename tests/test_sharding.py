@@ -2,8 +2,8 @@
 its state is laid out over the 4 devices; the same sweep run by two processes of two
 devices each (``--distributed``, as on two hosts) gives the same results as on one device,
 process 0 alone writes the run directory, both resume from it, and each builds an MJX task
-on its own devices and jits it. XLA's device count is fixed when jax starts, so these run
-in subprocesses with --xla_force_host_platform_device_count."""
+on its own devices and jits its model. XLA's device count is fixed when jax starts, so these
+run in subprocesses with --xla_force_host_platform_device_count."""
 
 import json
 import os
@@ -12,6 +12,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -89,17 +90,19 @@ runner.run(cfg)
 first = json.loads((out / "eval.json").read_text())["runs"] if pid == 0 else None
 # --resume of the finished run: both processes restore its checkpoint and evaluate it again
 runner.run(RunConfig(env="pointmass", resume=out, **cluster))
-# an MJX task, built and its reset jitted in every process
+# an MJX task, built in every process, and a jit over its model: forward kinematics, not
+# the whole reset (mjx.forward), which costs seconds more to trace and compile
 import numpy as np
+from mujoco import mjx
 from cgail_jax import envs
-env = envs.make("swimmer")
-arrays = [x for x in jax.tree_util.tree_leaves(env.sys) if isinstance(x, jax.Array)]
-obs = jax.jit(env.reset)(jax.random.PRNGKey(0)).obs
+sys_ = envs.make("swimmer").sys
+arrays = [x for x in jax.tree_util.tree_leaves(sys_) if isinstance(x, jax.Array)]
+xpos = jax.jit(lambda: mjx.kinematics(sys_, mjx.make_data(sys_)).xpos)()
 print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
                               "local": jax.local_device_count(), "first_runs": first,
                               "arrays": len(arrays),
                               "addressable": sum(x.is_fully_addressable for x in arrays),
-                              "obs": np.asarray(obs).tolist()}))
+                              "xpos": np.asarray(xpos).tolist()}))
 '''.replace("@SWEEP@", SWEEP)
 
 
@@ -176,8 +179,8 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_does_and_jit_mjx(one_
   # another process's device).
   for r in results:
     assert r["arrays"] > 0 and r["addressable"] == r["arrays"], r
-    assert len(r["obs"]) == 8 and all(abs(x) < 1e3 for x in r["obs"])
-  assert results[0]["obs"] == results[1]["obs"]
+    assert np.shape(r["xpos"]) == (4, 3) and np.all(np.abs(r["xpos"]) < 1e3)  # 4 bodies' places
+  assert results[0]["xpos"] == results[1]["xpos"]
 
 
 def test_one_run_whose_envs_do_not_divide_over_the_devices_is_refused():
