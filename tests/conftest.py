@@ -36,13 +36,12 @@ ROOT = Path(__file__).resolve().parent.parent
 # Test files slowest first, by a one-core profile (`pytest --durations`): with two workers
 # taking one file at a time, a slow file sent last keeps one core busy after the other has
 # finished. Files not named run after these.
-SLOWEST_FIRST = ("test_sharding.py", "test_faults.py", "test_reproduce.py", "test_envs.py",
-                 "test_user_task.py", "test_nonfinite.py",
-                 "test_ppo_learning.py", "test_generator_control.py",
-                 "test_runner_pointmass.py", "test_max_seconds.py", "test_dynamics.py",
-                 "test_adversarial.py",
-                 "test_baselines.py", "test_ingredients.py", "test_generator_report.py",
-                 "test_tanh_policy.py", "test_expert_vs_brax.py", "test_diagnostics.py")
+SLOWEST_FIRST = ("test_envs.py", "test_faults.py", "test_sharding.py", "test_user_task.py",
+                 "test_runner_pointmass.py", "test_reproduce.py", "test_ppo_learning.py",
+                 "test_generator_control.py", "test_nonfinite.py", "test_adversarial.py",
+                 "test_dynamics.py", "test_generator_report.py", "test_max_seconds.py",
+                 "test_baselines.py", "test_ingredients.py", "test_expert_vs_brax.py",
+                 "test_render.py", "test_tanh_policy.py", "test_diagnostics.py")
 
 
 def pytest_collection_modifyitems(items):
