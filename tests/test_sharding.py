@@ -96,13 +96,17 @@ import numpy as np
 from mujoco import mjx
 from cgail_jax import envs
 sys_ = envs.make("swimmer").sys
-arrays = [x for x in jax.tree_util.tree_leaves(sys_) if isinstance(x, jax.Array)]
+user = envs.make("tests.user_env:make").sys  # a user's own MJX env (--env module:factory)
+arrays = [x for s in (sys_, user) for x in jax.tree_util.tree_leaves(s)
+          if isinstance(x, jax.Array)]
 xpos = jax.jit(lambda: mjx.kinematics(sys_, mjx.make_data(sys_)).xpos)()
+user_xpos = jax.jit(lambda: mjx.kinematics(user, mjx.make_data(user)).xpos)()
 print("RESULT " + json.dumps({"processes": jax.process_count(), "devices": len(jax.devices()),
                               "local": jax.local_device_count(), "first_runs": first,
                               "arrays": len(arrays),
                               "addressable": sum(x.is_fully_addressable for x in arrays),
-                              "xpos": np.asarray(xpos).tolist()}))
+                              "xpos": np.asarray(xpos).tolist(),
+                              "user_xpos": np.asarray(user_xpos).tolist()}))
 '''.replace("@SWEEP@", SWEEP)
 
 
@@ -175,11 +179,12 @@ def test_two_processes_of_two_devices_run_the_sweep_as_one_does_and_jit_mjx(one_
   for one, two in ((one_host["returns_1"], two_hosts), (one_host["resumed_1"], resumed)):
     for a, b in zip(one, two):
       assert abs(a - b) <= 1e-3 * max(1.0, abs(a)), (one, two)
-  # Every process builds an MJX task and jits it (docs/known-problems.md: an MJX model on
-  # another process's device).
+  # Every process builds a built-in MJX task and a user's and jits both (docs/known-problems.md:
+  # an MJX model on another process's device).
   for r in results:
     assert r["arrays"] > 0 and r["addressable"] == r["arrays"], r
     assert np.shape(r["xpos"]) == (4, 3) and np.all(np.abs(r["xpos"]) < 1e3)  # 4 bodies' places
+    assert np.shape(r["user_xpos"]) == (2, 3) and np.all(np.isfinite(r["user_xpos"]))
   assert results[0]["xpos"] == results[1]["xpos"]
 
 

@@ -147,8 +147,12 @@ def spec_of(name: str, env) -> envs.TaskSpec:
 
 
 def make(spec: envs.TaskSpec, fixed_horizon: bool = False):
-  """The task's env; ``fixed_horizon`` on one that may terminate: ``NoTermination`` of it."""
+  """The task's env; ``fixed_horizon`` on one that may terminate: ``NoTermination`` of it.
+  A brax MJX env's model goes on this process's own device, as a built-in task's does
+  (``envs.on_local_device``: else process 1 of a multi-process run cannot jit it)."""
   env = spec.constructor()
+  if hasattr(getattr(env, "sys", None), "mj_model"):
+    env.sys = envs.on_local_device(env.sys)
   return NoTermination(env) if fixed_horizon and spec.terminates else env
 
 
