@@ -338,7 +338,7 @@ def test_a_task_killed_mid_way_keeps_the_programs_it_finished(tmp_path, monkeypa
     return real_run(config)
 
   monkeypatch.setattr(reproduce.runner, "run", run_then_die)
-  args = tiny(tmp_path, methods=("bc", "dagger"), bc_steps=200)
+  args = tiny(tmp_path, methods=("bc", "dagger"))  # the tree's BC run: one compile
   with pytest.raises(KeyboardInterrupt):
     reproduce.reproduce(args, command="pytest")
   task_dir = args.results / TASK

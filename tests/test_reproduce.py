@@ -24,7 +24,7 @@ from test_report import load_experiment, section
 TASK = "pointmass"
 SEEDS, NUM_ENVS, CHUNKS = 2, 16, 2
 # One PPO iteration and one DAgger round a chunk, each budget rounded up to them: the tests
-# read the layout and bookkeeping, not learning. BC_STEPS: test_faults' BC run (one compile).
+# read the layout and bookkeeping, not learning.
 TOTAL, BC_STEPS, DAGGER_STEPS, WARM_BC = 600, 200, 3_200, 100
 WARM_DIRS = {"cgail_warm_k0.1", "cgail_warm_k1", "cgail_warm_k10", "gail_warm"}
 METHOD_DIRS = {"cgail_k0.1", "cgail_k1", "cgail_k10", "gail", "airl", "bc", "dagger",
