@@ -18,8 +18,9 @@
 # 3e-2, Hopper at 2048 x 10 by weights 1 and 3 at entropy 1e-2. PLAN 5 (Walker2d plateaued at
 # 0.73, Hopper's seeds at 0.58 and 0.97): both at weight 3 and entropy 1e-2 by the
 # discriminator's learning rate 1e-4 or 3e-4, Walker2d also by the discount 0.98 (imitation's
-# Walker) or 0.99. PLAN 6 (Ant's weight 10 still rose 0.05 a chunk at 20M steps), alone: Ant
-# at weight 10 for 30M steps in 30 chunks by the policy's learning rate 3e-4 or 6e-4.
+# Walker) or 0.99. PLAN 6 (Ant's weight 10 still rose 0.05 a chunk at 20M steps; 30M would
+# not fit the 20-run program in one 10-minute job), alone: Ant at its 20M steps by the
+# penalty's weight 10 or 30 and the policy's learning rate 3e-4 or 6e-4.
 # Ant's own search (weights 1 and 10, alone on the card) ran after
 # benchmarks/nonfinite_guard.py in one job:
 #   python benchmarks/recipe_search.py --env ant --tag fh_gp --k 0 --seeds 2 \
@@ -73,8 +74,8 @@ elif [ "$plan" = 5 ]; then
   search hopper fh_gp5_2048 0 gradient_penalty=true,num_envs=2048,unroll_length=10,num_unrolls=1 \
     --grid "grad_penalty=3;entropy_cost=1e-2;disc_learning_rate=1e-4,3e-4"
 elif [ "$plan" = 6 ]; then
-  TOTAL=30105600 CHUNKS=30 search ant fh_gp10_30m 0 gradient_penalty=true \
-    --grid "grad_penalty=10;learning_rate=3e-4,6e-4"
+  search ant fh_gp6 0 gradient_penalty=true \
+    --grid "grad_penalty=10,30;learning_rate=3e-4,6e-4"
 else
   search walker2d fh_gp2 0 gradient_penalty=true --grid "grad_penalty=0.3,1,3"
   search hopper fh_gp 0 gradient_penalty=true --grid "grad_penalty=1,10"
