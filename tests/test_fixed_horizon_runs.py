@@ -32,7 +32,7 @@ def test_the_run_is_the_20_run_command_at_the_fixed_horizon_on_todays_recipe():
 def test_every_search_the_readme_cites_ran_at_the_fixed_horizon():
   readme = (FOLDER / "README.md").read_text()
   names = sorted(set(re.findall(r"recipe_search_\S+?\.json", readme)))
-  assert len(names) == 13  # every search block's files, H100 and H200 jobs alike
+  assert len(names) == 16  # every search block's files, H100 and H200 jobs alike
   for name in names:
     data = json.loads((ROOT / "benchmarks" / "results" / name).read_text())
     assert data["recipe"]["fixed_horizon"] or data["static"].get("fixed_horizon"), name
