@@ -1,6 +1,7 @@
 """Shared test settings: CPU, quiet logs, compilation cached, the repository importable."""
 
 import atexit
+import gc
 import os
 import shutil
 import tempfile
@@ -33,20 +34,32 @@ os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
 
 
-# Test files slowest first, by a one-core profile (`pytest --durations`): with two workers
-# taking one file at a time, a slow file sent last keeps one core busy after the other has
-# finished. Files not named run after these.
+# Test files slowest first, by their times in a two-worker run of the suite (2026-12-25):
+# with two workers taking one file at a time, a slow file sent last keeps one core busy
+# after the other has finished. Files not named run after these.
 SLOWEST_FIRST = ("test_envs.py", "test_faults.py", "test_sharding.py", "test_user_task.py",
-                 "test_runner_pointmass.py", "test_reproduce.py", "test_ppo_learning.py",
-                 "test_generator_control.py", "test_nonfinite.py", "test_adversarial.py",
-                 "test_dynamics.py", "test_generator_report.py", "test_max_seconds.py",
-                 "test_baselines.py", "test_ingredients.py", "test_expert_vs_brax.py",
-                 "test_render.py", "test_tanh_policy.py", "test_diagnostics.py")
+                 "test_runner_pointmass.py", "test_ppo_learning.py",
+                 "test_generator_control.py", "test_reproduce.py", "test_nonfinite.py",
+                 "test_adversarial.py", "test_baselines.py", "test_ingredients.py",
+                 "test_dynamics.py", "test_max_seconds.py", "test_tanh_policy.py",
+                 "test_generator_report.py", "test_expert_vs_brax.py", "test_render.py",
+                 "test_discriminator.py", "test_eval_points.py", "test_loop.py",
+                 "test_report.py", "test_networks.py", "test_diagnostics.py",
+                 "test_curves.py")
 
 
 def pytest_collection_modifyitems(items):
   rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
   items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable within a file
+
+
+def pytest_collection_finish(session):
+  # Tracing makes many short-lived objects, and each full collection walks every module that
+  # collection imported (~370k objects): freeze those and collect less often. About 7% off
+  # an MJX-tracing test with the whole suite collected (one-off check, 2026-12-25).
+  gc.collect()
+  gc.freeze()
+  gc.set_threshold(50_000, 20, 100)
 
 
 def linear_bc_coefficients(state):

@@ -101,11 +101,11 @@ def test_the_fall_flag_is_the_missing_healthy_bonus():
 def test_every_terminating_task_flags_its_falls_at_the_fixed_horizon(name):
   # traced, not compiled: the flag's metric exists and has the reward's shape
   env = envs.make(name, fixed_horizon=True)
-  state = jax.eval_shape(lambda k: env.step(env.reset(k), jnp.zeros(env.action_size)),
-                         jax.random.PRNGKey(0))
+  # the reset's state and the step's from one trace (an MJX reset costs a second to trace)
+  reset_then_step = lambda s: (s, env.step(s, jnp.zeros(env.action_size)))
+  first, state = jax.eval_shape(lambda k: reset_then_step(env.reset(k)), jax.random.PRNGKey(0))
   assert state.info[envs.UNHEALTHY].shape == state.reward.shape == ()
   # typed as the reset's done (not weakly), so a chunk returns the state type it took
-  first = jax.eval_shape(env.reset, jax.random.PRNGKey(0))
   assert (state.done.dtype, state.done.weak_type) == (first.done.dtype, False)
 
 
