@@ -34,7 +34,7 @@ os.environ["JAX_TRACEBACK_IN_LOCATIONS_LIMIT"] = "0"
 ROOT = Path(__file__).resolve().parent.parent
 
 
-# Test files slowest first, by their times in a two-worker run of the suite (2026-12-25):
+# Test files slowest first, by their times in a two-worker run of the suite:
 # with two workers taking one file at a time, a slow file sent last keeps one core busy
 # after the other has finished. Files not named run after these.
 SLOWEST_FIRST = ("test_envs.py", "test_faults.py", "test_sharding.py", "test_user_task.py",
@@ -54,9 +54,8 @@ def pytest_collection_modifyitems(items):
 
 
 def pytest_collection_finish(session):
-  # Tracing makes many short-lived objects, and each full collection walks every module that
-  # collection imported (~370k objects): freeze those and collect less often. About 7% off
-  # an MJX-tracing test with the whole suite collected (one-off check, 2026-12-25).
+  # Tracing makes many short-lived objects, and each full collection walks every object
+  # that collecting the suite imported: freeze those and collect less often.
   gc.collect()
   gc.freeze()
   gc.set_threshold(50_000, 20, 100)
