@@ -7,7 +7,8 @@ tree under ``runs/bench_bc_dagger/``; the table takes the seeds' final evaluatio
   python benchmarks/bc_dagger.py                                    # GPU: the five tasks
   python benchmarks/bc_dagger.py --tasks pointmass --seeds 2 --bc-steps 200 \
       --dagger-steps 4000 --eval-episodes 4 --no-save                # CPU smoke
-  python benchmarks/bc_dagger.py --from-results results/table1       # the Table 1 runs' rows
+  python benchmarks/bc_dagger.py --from-results results/table1/halfcheetah_old_expert \
+      --tasks halfcheetah --no-save                                  # a committed tree's rows
 
 With ``--from-results``, nothing is trained: the table takes the bc and dagger rows of an
 existing Table 1 tree (``experiments/reproduce.py``'s ``<results>/<task>/``), the same

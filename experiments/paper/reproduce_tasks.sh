@@ -8,12 +8,11 @@
 # themselves in time and write their results. The exit status is 1 if any task failed.
 #   bash experiments/paper/reproduce_tasks.sh 560 logs ant hopper swimmer -- --total-steps 3000000 \
 #     --num-envs 256 --deadline-seconds 520
-# Measured (2026-12-14, one H100, results/table1/README.md): five tasks side by side were far
-# slower than one alone. Each program's evaluation after a chunk steps a few hundred envs,
-# latency-bound, and under five processes' time-slicing a chunk of BC took 7 s (Ant) to
-# 54 s (HalfCheetah) on average, DAgger's first on Hopper 127 s; only Swimmer finished
-# in 510 s. Hopper's C-GAIL/GAIL program alone (20 runs x 2M steps) took 119 s. Prefer
-# one task, or two, per device command.
+# Five tasks side by side run far slower than one alone: each program's evaluation after a
+# chunk steps a few hundred envs, latency-bound, and five processes time-slice the card
+# (the five-task run's logs, in git history at 0ecda32: results/logs/2026-12-14-h100-five-tasks/;
+# its Swimmer and Hopper rows in results/table1/README.md, in git history at 18cefba:
+# git show 18cefba:results/table1/README.md). Prefer one task, or two, per device command.
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/paper/reproduce_tasks.sh SECONDS OUT_DIR TASK [TASK ...] [-- FLAGS]" >&2
