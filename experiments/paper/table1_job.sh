@@ -1,11 +1,16 @@
 #!/usr/bin/env bash
 # One device command of Table 1: reproduce_programs.sh's processes side by side on one card,
 # packed under OUT in four files, since the device returns at most 8, two folders down:
-#   OUT/job.txt          the command, the card, the commit and each process's exit time
+#   OUT/job.txt          the command, the card, the commit, the job id and each process's exit
+#                        time (experiments/paper/jobs.py reads it into Table 1's job ledger)
 #   OUT/trees.tar.gz     the task trees r_<task>_<methods>/<task>/ and the processes' logs
 #   OUT/runs.tar.gz      the run directories without their checkpoints
-#   OUT/resume.tar.gz    the last checkpoint of each run that stopped before its last chunk,
-#                        for experiments/run.py --resume in a later command (absent if none)
+#   OUT/cache.tar.gz     JAX's compile cache after the command (left out past 16 MiB)
+# A run a time limit cuts cannot go on in a later command: a checkpoint holds every env's MJX
+# state (Swimmer's 20-run and AIRL programs: 108 MB compressed, past the 16 MiB a returned
+# file may hold), so job.txt only names such runs. The compile cache is ./.jaxcache unless
+# CGAIL_JAX_CACHE_DIR names another: unpack cache.tar.gz there and carry it, and the next
+# command on the same kind of card loads the programs compiled before.
 #   bash experiments/paper/table1_job.sh SECONDS OUT SPEC [SPEC ...] [-- REPRODUCE_FLAGS]
 # SPEC and the flags are reproduce_programs.sh's; the work folder is a temporary one.
 set -u
@@ -18,30 +23,33 @@ shift 2
 mkdir -p "$out" || exit 2
 work=$(mktemp -d)
 here=$(cd "$(dirname "$0")" && pwd)
+export CGAIL_JAX_CACHE_DIR=${CGAIL_JAX_CACHE_DIR:-$PWD/.jaxcache}
+# the id every tree of this command records as its job (experiments/paper/jobs.py reads both)
+export CGAIL_JOB=${CGAIL_JOB:-programs-$(date -u +%Y-%m-%dT%H:%M:%SZ)-$$}
 {
   echo "# bash experiments/paper/table1_job.sh $seconds OUT $*"
-  echo "# commit ${CGAIL_GIT_COMMIT:-$(git rev-parse HEAD 2>/dev/null || echo unknown)}, started $(date -u +%FT%TZ)"
+  echo "# commit ${CGAIL_GIT_COMMIT:-$(git rev-parse HEAD 2>/dev/null || echo unknown)}, started $(date -u +%FT%TZ), job $CGAIL_JOB"
   nvidia-smi -L 2>/dev/null || echo "no nvidia-smi"
+  echo "# compile cache $CGAIL_JAX_CACHE_DIR: $(find "$CGAIL_JAX_CACHE_DIR" -type f 2>/dev/null | wc -l) files at the start"
 } >"$out/job.txt"
 bash "$here/reproduce_programs.sh" "$seconds" "$work" "$@" 2>&1 | tee -a "$out/job.txt"
 status=${PIPESTATUS[0]}
 # the runs that stopped short: their eval.json says chunks_done < chunks
-short=$(python3 - "$work/runs" <<'EOF'
+python3 - "$work/runs" >>"$out/job.txt" <<'EOF'
 import json, pathlib, sys
-for e in sorted(pathlib.Path(sys.argv[1]).glob("*/*/eval.json")):
-  d = json.loads(e.read_text())
-  if d["chunks_done"] < d["chunks"]:
-    ckpts = sorted((e.parent / "checkpoints").glob("chunk_*"))
-    if ckpts:
-      print(ckpts[-1].relative_to(sys.argv[1]))
+evals = sorted(pathlib.Path(sys.argv[1]).glob("*/*/eval.json"))
+short = [str(e.parent.relative_to(sys.argv[1])) for e in evals
+         if json.loads(e.read_text())["chunks_done"] < json.loads(e.read_text())["chunks"]]
+print("# short of their last chunk:", ", ".join(short) or "none")
 EOF
-)
-echo "# short of their last chunk: ${short:-none}" >>"$out/job.txt"
 tar -czf "$out/trees.tar.gz" -C "$work" $(cd "$work" && ls -d r_* logs 2>/dev/null)
 tar -czf "$out/runs.tar.gz" -C "$work" --exclude=checkpoints runs
-if [ -n "$short" ]; then
-  # shellcheck disable=SC2086  # one path per line
-  tar -czf "$out/resume.tar.gz" -C "$work/runs" $short
+if [ -d "$CGAIL_JAX_CACHE_DIR" ]; then
+  tar -czf "$out/cache.tar.gz" -C "$CGAIL_JAX_CACHE_DIR" .
+  if [ "$(stat -c %s "$out/cache.tar.gz")" -gt $((16 * 1024 * 1024)) ]; then
+    echo "# cache.tar.gz left out: $(stat -c %s "$out/cache.tar.gz") bytes" >>"$out/job.txt"
+    rm "$out/cache.tar.gz"
+  fi
 fi
 ls -l "$out" >>"$out/job.txt"
 exit "$status"
