@@ -13,6 +13,10 @@
 # command on the same kind of card loads the programs compiled before.
 #   bash experiments/paper/table1_job.sh SECONDS OUT SPEC [SPEC ...] [-- REPRODUCE_FLAGS]
 # SPEC and the flags are reproduce_programs.sh's; the work folder is a temporary one.
+# PRIME="TASK:METHOD[,METHOD...] ..." also runs those programs beside the others for one
+# chunk each (the same flags, then --max-seconds 1: the same compiled programs), only to
+# fill the compile cache for a later command: their trees are not returned, their logs are
+# (logs/prime_*.log). Compiling is CPU work, and the card's other programs go on meanwhile.
 set -u
 if [ $# -lt 3 ]; then
   echo "usage: bash experiments/paper/table1_job.sh SECONDS OUT TASK:METHOD[,METHOD...] ... [-- FLAGS]" >&2
@@ -32,8 +36,23 @@ export CGAIL_JOB=${CGAIL_JOB:-programs-$(date -u +%Y-%m-%dT%H:%M:%SZ)-$$}
   nvidia-smi -L 2>/dev/null || echo "no nvidia-smi"
   echo "# compile cache $CGAIL_JAX_CACHE_DIR: $(find "$CGAIL_JAX_CACHE_DIR" -type f 2>/dev/null | wc -l) files at the start"
 } >"$out/job.txt"
+flags=() seen=0
+for arg in "$@"; do
+  if [ $seen = 1 ]; then flags+=("$arg"); elif [ "$arg" = "--" ]; then seen=1; fi
+done
+primes=()
+for spec in ${PRIME:-}; do
+  task=${spec%%:*} methods=${spec#*:}
+  # shellcheck disable=SC2086  # the methods split on purpose
+  timeout "$seconds" python3 experiments/reproduce.py --env "$task" --methods ${methods//,/ } \
+    "${flags[@]+"${flags[@]}"}" --max-seconds 1 --results "$work/prime/r" --runs-dir "$work/prime/runs/${spec//[:,]/_}" \
+    >"$work/prime_${spec//[:,]/_}.log" 2>&1 &
+  primes+=($!)
+done
 bash "$here/reproduce_programs.sh" "$seconds" "$work" "$@" 2>&1 | tee -a "$out/job.txt"
 status=${PIPESTATUS[0]}
+for pid in "${primes[@]+"${primes[@]}"}"; do wait "$pid" || echo "# a PRIME process failed" >>"$out/job.txt"; done
+mkdir -p "$work/logs" && mv "$work"/prime_*.log "$work/logs/" 2>/dev/null
 # the runs that stopped short: their eval.json says chunks_done < chunks
 python3 - "$work/runs" >>"$out/job.txt" <<'EOF'
 import json, pathlib, sys
