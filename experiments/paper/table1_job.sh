@@ -1,15 +1,16 @@
 #!/usr/bin/env bash
 # One device command of Table 1: reproduce_programs.sh's processes side by side on one card,
-# packed under OUT in four files, since the device returns at most 8, two folders down:
+# packed under OUT in at most 7 files, since the device returns at most 8, two folders down:
 #   OUT/job.txt          the command, the card, the commit, the job id and each process's exit
 #                        time (experiments/paper/jobs.py reads it into Table 1's job ledger)
 #   OUT/trees.tar.gz     the task trees r_<task>_<methods>/<task>/ and the processes' logs
 #   OUT/runs.tar.gz      the run directories without their checkpoints
-#   OUT/cache.tar.gz     JAX's compile cache after the command (left out past 16 MiB)
+#   OUT/cache.tar.gz.N   JAX's compile cache after the command, in parts of 15 MiB (left out
+#                        past four: cat OUT/cache.tar.gz.* | tar -xz -C .jaxcache)
 # A run a time limit cuts cannot go on in a later command: a checkpoint holds every env's MJX
 # state (Swimmer's 20-run and AIRL programs: 108 MB compressed, past the 16 MiB a returned
 # file may hold), so job.txt only names such runs. The compile cache is ./.jaxcache unless
-# CGAIL_JAX_CACHE_DIR names another: unpack cache.tar.gz there and carry it, and the next
+# CGAIL_JAX_CACHE_DIR names another: unpack the parts there and carry it, and the next
 # command on the same kind of card loads the programs compiled before.
 #   bash experiments/paper/table1_job.sh SECONDS OUT SPEC [SPEC ...] [-- REPRODUCE_FLAGS]
 # SPEC and the flags are reproduce_programs.sh's; the work folder is a temporary one.
@@ -64,10 +65,13 @@ EOF
 tar -czf "$out/trees.tar.gz" -C "$work" $(cd "$work" && ls -d r_* logs 2>/dev/null)
 tar -czf "$out/runs.tar.gz" -C "$work" --exclude=checkpoints runs
 if [ -d "$CGAIL_JAX_CACHE_DIR" ]; then
-  tar -czf "$out/cache.tar.gz" -C "$CGAIL_JAX_CACHE_DIR" .
-  if [ "$(stat -c %s "$out/cache.tar.gz")" -gt $((16 * 1024 * 1024)) ]; then
-    echo "# cache.tar.gz left out: $(stat -c %s "$out/cache.tar.gz") bytes" >>"$out/job.txt"
-    rm "$out/cache.tar.gz"
+  # in parts of 15 MiB, as the device returns files of at most 16; four parts at most, so
+  # that with the wheels it can still be carried (64 MiB a call)
+  tar -czf - -C "$CGAIL_JAX_CACHE_DIR" . | split -b 15M -d -a 1 - "$out/cache.tar.gz."
+  parts=$(ls "$out"/cache.tar.gz.* | wc -l)
+  if [ "$parts" -gt 4 ]; then
+    echo "# cache left out: $parts parts of 15 MiB" >>"$out/job.txt"
+    rm "$out"/cache.tar.gz.*
   fi
 fi
 ls -l "$out" >>"$out/job.txt"
