@@ -10,7 +10,7 @@ import json
 
 import pytest
 
-from cgail_jax import envs
+from cgail_jax import envs, provenance
 from paper import jobs, report, results_tree
 
 from conftest import ROOT
@@ -37,6 +37,18 @@ def test_the_ledgers_trees_ran_the_frozen_code_of_the_task_trees():
       for ev in tree.glob("*/eval.json"):
         hashes.add(json.loads(ev.read_text())["code_hash"])
   assert len(hashes) == 1, hashes
+
+
+def test_cgail_jax_stays_frozen_until_every_task_tree_is_in():
+  """A change to cgail_jax/ while Table 1 is collected would leave the rows already run
+  unable to join the ones still to run (their code hashes would differ)."""
+  if set(TASKS) >= set(envs.PAPER_TASKS):
+    return
+  ran = {json.loads(ev.read_text())["code_hash"]
+         for j in LEDGER for tree in j.trees for ev in tree.glob("*/eval.json")}
+  now = provenance.tree_hash(ROOT / "cgail_jax")
+  assert ran == {now}, (f"cgail_jax/ is {now[:7]}, the ledger's rows ran {sorted(ran)}: "
+                        "keep the code Table 1 is collected at, or start its ledger again")
 
 
 def test_the_task_trees_are_paper_tasks():

@@ -5,18 +5,23 @@ limit cut included). The task trees ``<results>/<task>/`` are merged from these 
 the GPU time of Table 1 is the ledger's, every job counted once at its wall time, whatever
 share of its programs the table kept.
 
-    python experiments/paper/jobs.py results/table1     # one line per job, then the sum
+``assemble`` writes a task's tree from the ledger: for each of the paper's programs the one
+tree that ran it to its last chunk, merged (``paper.merge``). ``experiments/table1_jobs.py``
+is the command line.
 """
 
 from __future__ import annotations
 
 import json
 import re
-import sys
+import shutil
 from pathlib import Path
 from typing import NamedTuple
 
+from paper.merge import merge_programs
+
 JOBS_DIR = "jobs"
+PAPER_PROGRAMS = ("cgail", "airl", "bc", "dagger")  # reproduce.py's, the warm one left out
 _EXIT = re.compile(r"^\S+: (?:done|failed) at (\d+) s\b", re.M)  # reproduce_programs.sh's
 _CARD = re.compile(r"^GPU 0: (.+?) \(UUID", re.M)  # nvidia-smi -L
 
@@ -50,15 +55,48 @@ def ledger(results: Path) -> list[Job]:
   return [read_job(d) for d in sorted(root.iterdir()) if d.is_dir()] if root.is_dir() else []
 
 
-def main(results: Path) -> float:
-  jobs = ledger(results)
-  for j in jobs:
-    tasks = sorted({t.name for t in j.trees})
-    print(f"{j.name}: {j.card}, {j.seconds:.0f} s, {', '.join(tasks)} ({j.job_id})")
-  total = sum(j.seconds for j in jobs)
-  print(f"{len(jobs)} jobs, {total:,.0f} s ({total / 60:.1f} min) of GPU")
-  return total
+def finished_programs(tree: Path) -> list[str]:
+  """The programs of one tree (its run.json's) whose every method ran its last chunk."""
+  run = json.loads((tree / "run.json").read_text())
+  done = []
+  for name, entry in run.get("programs", {}).items():
+    evals = [json.loads((tree / m / "eval.json").read_text()) for m in entry["methods"]]
+    if evals and all(e["chunks_done"] == e["chunks"] for e in evals):
+      done.append(name)
+  return done
 
 
-if __name__ == "__main__":
-  main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("results/table1"))
+def assemble(results: Path, task: str, force: bool = False) -> Path:
+  """Writes ``results/<task>/`` from the ledger: each of ``PAPER_PROGRAMS`` from the one
+  ledger tree that finished it, the trees merged, each program keeping its job. Raises
+  ValueError if a program has no such tree or two, or a tree it takes holds a program it
+  does not finish; FileExistsError if the tree exists and ``force`` is off."""
+  results, taken = Path(results), {}
+  for job in ledger(results):
+    for tree in job.trees:
+      if tree.name != task:
+        continue
+      run = json.loads((tree / "run.json").read_text())
+      finished = finished_programs(tree)
+      for name in finished:
+        if name in taken:
+          raise ValueError(f"{task}: {name} finished in both {taken[name]} and {tree}")
+        if name in PAPER_PROGRAMS:
+          taken[name] = tree
+      if finished and set(run["programs"]) - set(finished):
+        raise ValueError(f"{tree}: holds {', '.join(sorted(set(run['programs']) - set(finished)))}"
+                         " short of its last chunk beside finished programs; it cannot be "
+                         "merged whole")
+  missing = [p for p in PAPER_PROGRAMS if p not in taken]
+  if missing:
+    raise ValueError(f"{task}: the ledger has no finished {', '.join(missing)}")
+  into = results / task
+  if into.exists():
+    if not force:
+      raise FileExistsError(f"{into}: exists (pass --force to write it again)")
+    shutil.rmtree(into)
+  trees = sorted(set(taken.values()))
+  shutil.copytree(trees[0], into)
+  for tree in trees[1:]:
+    merge_programs(into, tree, [p for p, t in taken.items() if t == tree])
+  return into

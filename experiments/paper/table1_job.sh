@@ -2,7 +2,7 @@
 # One device command of Table 1: reproduce_programs.sh's processes side by side on one card,
 # packed under OUT in at most 7 files, since the device returns at most 8, two folders down:
 #   OUT/job.txt          the command, the card, the commit, the job id and each process's exit
-#                        time (experiments/paper/jobs.py reads it into Table 1's job ledger)
+#                        time (experiments/table1_jobs.py reads it into Table 1's job ledger)
 #   OUT/trees.tar.gz     the task trees r_<task>_<methods>/<task>/ and the processes' logs
 #   OUT/runs.tar.gz      the run directories without their checkpoints
 #   OUT/cache.tar.gz.N   JAX's compile cache after the command, in parts of 15 MiB (left out
