@@ -16,7 +16,7 @@ import pytest
 from cgail_jax import provenance
 from cgail_jax.data import demos
 from cgail_jax.host import cli, curves, rundir
-from paper import jobs, report, reproduce
+from paper import report, reproduce
 
 from conftest import ROOT
 from test_report import load_experiment, section
@@ -348,37 +348,3 @@ def test_bc_dagger_table_from_results_reads_the_table1_runs(tree, capsys, tmp_pa
   with pytest.raises(FileNotFoundError, match="hopper/run.json: not found"):
     script.main(script.Args(tasks=(TASK, "hopper"), from_results=args.results, save=False))
 
-
-def _ledger_job(results, name, task_dir, seconds, cut=()):
-  """A job folder of Table 1's ledger holding a copy of ``task_dir``, its programs ``cut``
-  made short of their last chunk."""
-  tree = results / "jobs" / name / f"r_{TASK}_all" / TASK
-  shutil.copytree(task_dir, tree)
-  run = read_json(tree / "run.json")
-  run["job"] = f"programs-{name}"
-  (tree / "run.json").write_text(json.dumps(run))
-  for program in cut:
-    for method in run["programs"][program]["methods"]:
-      ev = read_json(tree / method / "eval.json")
-      ev["chunks_done"] = ev["chunks"] - 1
-      (tree / method / "eval.json").write_text(json.dumps(ev))
-  (results / "jobs" / name / "job.txt").write_text(
-      f"GPU 0: NVIDIA H100 80GB HBM3 (UUID: GPU-0)\n{TASK}_all: done at {seconds} s\n")
-
-
-def test_a_task_tree_is_assembled_from_the_ledger_job_that_finished_each_program(tree, tmp_path):
-  _, task_dir = tree
-  results = tmp_path / "table1"
-  _ledger_job(results, "a", task_dir, 40, cut=("cgail", "airl", "bc", "dagger", "cgail_warm"))
-  with pytest.raises(ValueError, match="no finished cgail, airl, bc, dagger"):
-    jobs.assemble(results, TASK)
-  _ledger_job(results, "b", task_dir, 50)
-  into = jobs.assemble(results, TASK)
-  assert {d.name for d in into.iterdir() if d.is_dir()} == METHOD_DIRS
-  assert read_json(into / "run.json")["job"] == "programs-b"
-  assert [j.seconds for j in jobs.ledger(results)] == [40.0, 50.0]  # a's counts too
-  with pytest.raises(FileExistsError, match="--force"):
-    jobs.assemble(results, TASK)
-  _ledger_job(results, "c", task_dir, 60)
-  with pytest.raises(ValueError, match="bc finished in both"):
-    jobs.assemble(results, TASK, force=True)

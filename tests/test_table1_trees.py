@@ -79,17 +79,3 @@ def test_table1_md_is_the_reports_output_of_the_task_trees():
   tasks, _ = report.survey(TABLE1)
   assert table.read_text() == report.render_report(report.load_results(TABLE1, tasks))
 
-
-def test_a_job_folder_is_read_and_a_foreign_one_refused(tmp_path):
-  tree = tmp_path / "jobs" / "a" / "r_swimmer_bc" / "swimmer"
-  tree.mkdir(parents=True)
-  (tree / "run.json").write_text(json.dumps({"job": "programs-1"}))
-  job_txt = tmp_path / "jobs" / "a" / "job.txt"
-  job_txt.write_text("# bash ...\nGPU 0: NVIDIA H100 80GB HBM3 (UUID: GPU-1)\n"
-                     "swimmer_bc: done at 12 s\nswimmer_airl: failed at 30 s\n")
-  (j,) = jobs.ledger(tmp_path)
-  assert (j.name, j.card, j.seconds, j.job_id) == ("a", "NVIDIA H100 80GB HBM3", 30.0,
-                                                   "programs-1")
-  job_txt.write_text("GPU 0: NVIDIA H100 80GB HBM3 (UUID: GPU-1)\n")
-  with pytest.raises(ValueError, match="no process exit"):
-    jobs.ledger(tmp_path)
