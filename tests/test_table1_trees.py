@@ -28,24 +28,15 @@ def test_the_ledger_holds_gpu_jobs_that_sum_to_at_most_90_minutes():
   assert sum(j.seconds for j in LEDGER) <= GPU_BUDGET_S
 
 
-def test_the_ledgers_trees_ran_the_frozen_code_of_the_task_trees():
-  """Every tree of every job records one code hash: the code is frozen while Table 1 is
-  collected, so the rows of different jobs can join one task tree."""
-  hashes = set()
-  for j in LEDGER:
-    for tree in j.trees:
-      for ev in tree.glob("*/eval.json"):
-        hashes.add(json.loads(ev.read_text())["code_hash"])
-  assert len(hashes) == 1, hashes
-
-
-def test_cgail_jax_stays_frozen_until_every_task_tree_is_in():
-  """A change to cgail_jax/ while Table 1 is collected would leave the rows already run
-  unable to join the ones still to run (their code hashes would differ)."""
-  if set(TASKS) >= set(envs.PAPER_TASKS):
-    return
+def test_the_ledger_ran_one_code_and_cgail_jax_stays_it_until_every_task_is_in():
+  """The rows of different jobs join one task tree only if they ran one code; a change to
+  cgail_jax/ while Table 1 is collected would leave the rows already run unable to join the
+  ones still to run."""
   ran = {json.loads(ev.read_text())["code_hash"]
          for j in LEDGER for tree in j.trees for ev in tree.glob("*/eval.json")}
+  assert len(ran) == 1, ran
+  if set(TASKS) >= set(envs.PAPER_TASKS):
+    return
   now = provenance.tree_hash(ROOT / "cgail_jax")
   assert ran == {now}, (f"cgail_jax/ is {now[:7]}, the ledger's rows ran {sorted(ran)}: "
                         "keep the code Table 1 is collected at, or start its ledger again")

@@ -76,17 +76,16 @@ def assemble(results: Path, task: str, force: bool = False) -> Path:
     for tree in job.trees:
       if tree.name != task:
         continue
-      run = json.loads((tree / "run.json").read_text())
       finished = finished_programs(tree)
       for name in finished:
         if name in taken:
           raise ValueError(f"{task}: {name} finished in both {taken[name]} and {tree}")
         if name in PAPER_PROGRAMS:
           taken[name] = tree
-      if finished and set(run["programs"]) - set(finished):
-        raise ValueError(f"{tree}: holds {', '.join(sorted(set(run['programs']) - set(finished)))}"
-                         " short of its last chunk beside finished programs; it cannot be "
-                         "merged whole")
+      short = sorted(set(json.loads((tree / "run.json").read_text())["programs"]) - set(finished))
+      if finished and short:
+        raise ValueError(f"{tree}: holds {', '.join(short)} short of its last chunk beside "
+                         "finished programs; it cannot be merged whole")
   missing = [p for p in PAPER_PROGRAMS if p not in taken]
   if missing:
     raise ValueError(f"{task}: the ledger has no finished {', '.join(missing)}")
