@@ -55,15 +55,16 @@ def ledger(results: Path) -> list[Job]:
   return [read_job(d) for d in sorted(root.iterdir()) if d.is_dir()] if root.is_dir() else []
 
 
-def finished_programs(tree: Path) -> list[str]:
-  """The programs of one tree (its run.json's) whose every method ran its last chunk."""
+def program_status(tree: Path) -> tuple[list[str], list[str]]:
+  """(the programs of one tree, its run.json's, whose every method ran its last chunk; the
+  others)."""
   run = json.loads((tree / "run.json").read_text())
-  done = []
+  finished, short = [], []
   for name, entry in run.get("programs", {}).items():
     evals = [json.loads((tree / m / "eval.json").read_text()) for m in entry["methods"]]
-    if evals and all(e["chunks_done"] == e["chunks"] for e in evals):
-      done.append(name)
-  return done
+    done = evals and all(e["chunks_done"] == e["chunks"] for e in evals)
+    (finished if done else short).append(name)
+  return finished, short
 
 
 def assemble(results: Path, task: str, force: bool = False) -> Path:
@@ -76,15 +77,14 @@ def assemble(results: Path, task: str, force: bool = False) -> Path:
     for tree in job.trees:
       if tree.name != task:
         continue
-      finished = finished_programs(tree)
+      finished, short = program_status(tree)
       for name in finished:
         if name in taken:
           raise ValueError(f"{task}: {name} finished in both {taken[name]} and {tree}")
         if name in PAPER_PROGRAMS:
           taken[name] = tree
-      short = sorted(set(json.loads((tree / "run.json").read_text())["programs"]) - set(finished))
       if finished and short:
-        raise ValueError(f"{tree}: holds {', '.join(short)} short of its last chunk beside "
+        raise ValueError(f"{tree}: holds {', '.join(sorted(short))} short of its last chunk beside "
                          "finished programs; it cannot be merged whole")
   missing = [p for p in PAPER_PROGRAMS if p not in taken]
   if missing:

@@ -57,9 +57,9 @@ mkdir -p "$work/logs" && mv "$work"/prime_*.log "$work/logs/" 2>/dev/null
 # the runs that stopped short: their eval.json says chunks_done < chunks
 python3 - "$work/runs" >>"$out/job.txt" <<'EOF'
 import json, pathlib, sys
-evals = sorted(pathlib.Path(sys.argv[1]).glob("*/*/eval.json"))
-short = [str(e.parent.relative_to(sys.argv[1])) for e in evals
-         if json.loads(e.read_text())["chunks_done"] < json.loads(e.read_text())["chunks"]]
+evals = {e.parent.relative_to(sys.argv[1]): json.loads(e.read_text())
+         for e in sorted(pathlib.Path(sys.argv[1]).glob("*/*/eval.json"))}
+short = [str(run) for run, d in evals.items() if d["chunks_done"] < d["chunks"]]
 print("# short of their last chunk:", ", ".join(short) or "none")
 EOF
 tar -czf "$out/trees.tar.gz" -C "$work" $(cd "$work" && ls -d r_* logs 2>/dev/null)
